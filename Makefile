@@ -1,0 +1,37 @@
+# Quick start: `make demo` (set up and run the demo) and `make test` (set up and run the tests).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+CORE := $(VENV)/.installed-core
+DEV := $(VENV)/.installed-dev
+
+.PHONY: demo test setup lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(CORE): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q -e .
+	touch $(CORE)
+
+# torch is pinned to the CPU build first so that transformers does not pull a CUDA build.
+$(DEV): $(CORE)
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev,hf,openai,ray]'
+	touch $(DEV)
+
+setup: $(CORE)
+
+demo: $(CORE)
+	$(BIN)/fasteqa demo --out runs/demo
+
+test: $(DEV)
+	bash tools/test_setup.sh
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest tests
+
+lint: $(DEV)
+	$(BIN)/ruff check src tests benchmarks tools
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,206 @@
+"""One small protocol per perception / reasoning role (DESIGN §1, issue "Perception").
+
+Every role takes ``Observation`` objects (RGB plus, where the simulator provides them, label
+images) so that model backends and the built-in ``semantic`` backend are interchangeable. A
+backend may serve several roles; ``Perception`` bundles one implementation per role, chosen per
+role in the config. Backends never import the simulator.
+
+Scores are probabilities in [0, 1]: model-specific raw values (CLIP cosines, logits) are
+normalised inside the backend so that the memory score λ·clip + (1-λ)·p_yes mixes like with like.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from fasteqa.types import (
+    AnswerResult,
+    MemoryItem,
+    Observation,
+    ParsedQuestion,
+    Question,
+    SceneMetadata,
+    StopDecision,
+)
+
+ROLES = (
+    "parser",
+    "room_classifier",
+    "target_relevance",
+    "question_relevance",
+    "room_heatmap",
+    "reasoner",
+    "judge",
+)
+
+# The default room vocabulary R is drawn from (FAST-EQA reasons about these room types).
+DEFAULT_ROOM_VOCABULARY = (
+    "hallway",
+    "entryway",
+    "living room",
+    "dining room",
+    "kitchen",
+    "bedroom",
+    "bathroom",
+    "home office",
+    "laundry room",
+    "storage room",
+    "gym",
+    "garage",
+)
+
+
+@dataclass
+class Usage:
+    """Per-role model-call and token accounting of one backend (mutable counters)."""
+
+    calls: Counter = field(default_factory=Counter)
+    prompt_tokens: Counter = field(default_factory=Counter)
+    completion_tokens: Counter = field(default_factory=Counter)
+    cached: Counter = field(default_factory=Counter)
+
+    def add(self, role: str, prompt_tokens: int = 0, completion_tokens: int = 0, cached: bool = False) -> None:
+        self.calls[role] += 1
+        self.prompt_tokens[role] += prompt_tokens
+        self.completion_tokens[role] += completion_tokens
+        if cached:
+            self.cached[role] += 1
+
+    def snapshot(self) -> dict[str, dict[str, int]]:
+        roles = set(self.calls) | set(self.prompt_tokens) | set(self.completion_tokens)
+        return {
+            r: {
+                "calls": self.calls[r],
+                "prompt_tokens": self.prompt_tokens[r],
+                "completion_tokens": self.completion_tokens[r],
+                "cached": self.cached[r],
+            }
+            for r in sorted(roles)
+        }
+
+
+@dataclass(frozen=True)
+class RoomDetection:
+    """A room type visible in a view, with a confidence in [0, 1]."""
+
+    room: str
+    confidence: float = 1.0
+
+
+@runtime_checkable
+class QuestionParser(Protocol):
+    def parse(self, question: str, choices: Sequence[str] | None = None) -> ParsedQuestion:
+        """Targets T (with room qualifiers), relevant room types R and the question type."""
+        ...
+
+
+@runtime_checkable
+class RoomClassifier(Protocol):
+    def classify(self, obs: Observation, vocabulary: Sequence[str]) -> list[RoomDetection]:
+        """Room types from ``vocabulary`` visible in ``obs``, most confident first (may be empty)."""
+        ...
+
+
+@runtime_checkable
+class TargetRelevance(Protocol):
+    def score(self, obs: Observation, targets: Sequence[str]) -> np.ndarray:
+        """(len(targets),) float64 in [0, 1]: how relevant the view is to each target text."""
+        ...
+
+
+@runtime_checkable
+class QuestionRelevance(Protocol):
+    def p_yes(self, obs: Observation, question: str) -> float:
+        """Probability in [0, 1] that the view suffices to answer ``question``."""
+        ...
+
+
+@runtime_checkable
+class RoomHeatmap(Protocol):
+    def heatmap(self, obs: Observation, room: str) -> np.ndarray:
+        """(H, W) float32 in [0, 1]: where in the image the room ``room`` is."""
+        ...
+
+
+@runtime_checkable
+class Reasoner(Protocol):
+    def should_stop(
+        self,
+        question: Question,
+        parsed: ParsedQuestion,
+        memory: Sequence[MemoryItem],
+        current: Observation | None = None,
+    ) -> StopDecision:
+        """Whether the memory (and the current view) suffice to answer; with the reasoning text.
+        Count and existence questions keep exploring until several different views were checked."""
+        ...
+
+    def answer(
+        self,
+        question: Question,
+        parsed: ParsedQuestion,
+        memory: Sequence[MemoryItem],
+        chain_of_thought: bool = True,
+    ) -> AnswerResult:
+        """The final answer from the memory images: a letter for multiple choice, else a phrase."""
+        ...
+
+
+@runtime_checkable
+class Judge(Protocol):
+    def score(
+        self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()
+    ) -> int:
+        """LLM-Match rating σ in 1..5 (1 = different, 5 = matches the answer)."""
+        ...
+
+
+@runtime_checkable
+class SceneAware(Protocol):
+    """Backends that read simulator ground truth (the semantic backend) are told the scene."""
+
+    def bind_scene(self, metadata: SceneMetadata) -> None: ...
+
+
+@dataclass
+class Perception:
+    """One implementation per role; the agent and the runner use only this bundle."""
+
+    parser: QuestionParser
+    room_classifier: RoomClassifier
+    target_relevance: TargetRelevance
+    question_relevance: QuestionRelevance
+    room_heatmap: RoomHeatmap
+    reasoner: Reasoner
+    judge: Judge | None = None
+
+    def members(self) -> list[object]:
+        seen: list[object] = []
+        for role in ROLES:
+            obj = getattr(self, role)
+            if obj is not None and all(obj is not s for s in seen):
+                seen.append(obj)
+        return seen
+
+    def bind_scene(self, metadata: SceneMetadata) -> None:
+        """Tell every scene-aware backend which scene the episode runs in."""
+        for obj in self.members():
+            if isinstance(obj, SceneAware):
+                obj.bind_scene(metadata)
+
+    def usage(self) -> dict[str, dict[str, int]]:
+        """Model calls and tokens per role, summed over the backends."""
+        total: dict[str, dict[str, int]] = {}
+        for obj in self.members():
+            u = getattr(obj, "usage", None)
+            if isinstance(u, Usage):
+                for role, counts in u.snapshot().items():
+                    acc = total.setdefault(role, dict.fromkeys(counts, 0))
+                    for k, v in counts.items():
+                        acc[k] = acc.get(k, 0) + v
+        return total

@@ -1,0 +1,1 @@
+"""Simulators: the procedural house simulator (default) and the habitat-sim backend."""

@@ -1,0 +1,1 @@
+"""The embedded procedural house simulator (no downloads, no GPU)."""
