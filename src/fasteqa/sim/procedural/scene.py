@@ -48,3 +48,52 @@ class House:
     bounds: np.ndarray
     wall_height_m: float
     nav_grid: NavGrid | None = None
+
+
+# Semantic categories of the procedural houses. Index = semantic id. Structure first, then objects.
+STRUCTURE_CATEGORIES = ("background", "wall", "floor", "ceiling", "door")
+OBJECT_CATEGORIES = (
+    "bed",
+    "sofa",
+    "armchair",
+    "chair",
+    "dining table",
+    "desk",
+    "coffee table",
+    "tv",
+    "lamp",
+    "plant",
+    "bookshelf",
+    "wardrobe",
+    "nightstand",
+    "toilet",
+    "washbasin",
+    "bathtub",
+    "shower",
+    "fridge",
+    "stove",
+    "kitchen cabinet",
+    "washing machine",
+    "treadmill",
+    "exercise bike",
+    "car",
+    "shelf",
+    "painting",
+    "rug",
+)
+CATEGORIES = STRUCTURE_CATEGORIES + OBJECT_CATEGORIES
+
+ROOM_TYPES = (
+    "hallway",
+    "entryway",
+    "living room",
+    "dining room",
+    "kitchen",
+    "bedroom",
+    "bathroom",
+    "home office",
+    "laundry room",
+    "storage room",
+    "gym",
+    "garage",
+)
