@@ -266,6 +266,7 @@ class Question:
     extra_answers: tuple[str, ...] = ()
     benchmark: str = "procedural"
     floor: str | None = None
+    label: str | None = None  # the benchmark's own category label, verbatim ("Counting")
 
     @property
     def is_multiple_choice(self) -> bool:

@@ -1,0 +1,250 @@
+"""The procedural benchmark generator (``fasteqa bench generate``, DESIGN §4.5).
+
+For every house seed it builds the house (``ProceduralSimulator(seed, assets="primitive")``; only
+metadata and navigation are used, nothing is rendered), proposes candidate questions of every
+category (``fasteqa.bench.templates``) and picks ``per_house`` of them:
+
+- categories are balanced over the whole benchmark (the least-asked category with candidates left
+  goes next), and within a category the least-used answer goes first (as many "yes" as "no",
+  colours and counts spread), so answer priors do not help a blind agent;
+- ``open_fraction`` of all questions (15 %) are asked open, taken from the templates that have an
+  open form (location, state, "what is next to", count, colour): ``choices`` null, ``answer`` the
+  text;
+- multiple-choice answer letters are assigned globally to the least-used letter the question's
+  layout allows (numeric choices are consecutive and ascending), so every letter gets ~25 %;
+- the initial pose is a navigable point outside the evidence rooms, at least ``min_start_m``
+  (4 m) of ground-truth path away when one of ``n_start_samples`` samples is, else the farthest;
+- ``gt_path_length_m`` follows ``fasteqa.bench.gt_paths``.
+
+The output is deterministic given (seeds, per_house, rng_seed, open_fraction).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections import Counter, defaultdict
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fasteqa.bench.gt_paths import NavField
+from fasteqa.bench.question_facts import FILLER, Draft, HouseFacts, Priors
+from fasteqa.bench.templates import BUILDERS
+from fasteqa.config import check_range
+from fasteqa.errors import ConfigError, DataFormatError
+from fasteqa.sim.base import Simulator
+
+LETTERS = "ABCD"
+OPEN_KEY = "(open)"  # counts open questions next to the category counts
+
+
+def _default_factory(seed: int) -> Simulator:
+    from fasteqa.sim.procedural import ProceduralSimulator
+
+    return ProceduralSimulator(seed, assets="primitive")
+
+
+class _LetterBalancer:
+    """Gives each multiple-choice question the least-used letter its layout allows."""
+
+    def __init__(self, rng: np.random.Generator):
+        self.counts: Counter = Counter()
+        self.rng = rng
+
+    def choose(self, allowed: list[int]) -> int:
+        low = min(self.counts[p] for p in allowed)
+        best = [p for p in allowed if self.counts[p] == low]
+        p = best[int(self.rng.integers(len(best)))]
+        self.counts[p] += 1
+        return p
+
+
+def _choices(draft: Draft, balancer: _LetterBalancer, rng: np.random.Generator) -> tuple[list[str], str]:
+    """(four choices, answer letter) for a multiple-choice draft."""
+    if draft.layout == "numeric":
+        n = int(draft.truth)
+        p = balancer.choose([q for q in range(4) if n - q >= 0])
+        return [str(n - p + i) for i in range(4)], LETTERS[p]
+    p = balancer.choose(list(range(4)))
+    if draft.layout == "binary":
+        choices = [FILLER] * 4
+        others = [q for q in range(4) if q != p]
+        choices[others[int(rng.integers(len(others)))]] = draft.distractors[0]
+    else:
+        choices = [str(d) for d in rng.permutation(list(draft.distractors))[:3]]
+        choices.insert(p, "")
+    choices[p] = draft.truth
+    return choices, LETTERS[p]
+
+
+def _start_pose(
+    sim: Simulator, nav: NavField, draft: Draft, rng: np.random.Generator, min_start_m: float, n_samples: int
+) -> tuple[tuple[float, float, float], float] | None:
+    """((x, y, yaw), gt path length) or None when no sample outside the evidence rooms reaches it."""
+    targets = nav.targets(draft.visit_objects, draft.visit_rooms)
+    if len(targets) < len(draft.visit_objects) + len(draft.visit_rooms):
+        return None  # some evidence cannot be seen from anywhere navigable
+    meta = sim.metadata
+    best = None
+    for _ in range(n_samples):
+        x, y = sim.sample_navigable_point(rng)
+        room = meta.room_at(x, y)
+        if room is not None and room.id in draft.avoid_rooms:
+            continue
+        length = nav.tour_length((x, y), targets)
+        if not math.isfinite(length):
+            continue
+        if best is None or length > best[1]:
+            best = ((x, y), length)
+        if length >= min_start_m:
+            best = ((x, y), length)
+            break
+    if best is None:
+        return None
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    return (float(best[0][0]), float(best[0][1]), yaw), float(best[1])
+
+
+def _take(drafts: list[Draft], used_truths: Counter, rng: np.random.Generator) -> Draft:
+    """Remove and return a draft whose answer has been used least in its category."""
+    low = min(used_truths[d.truth] for d in drafts)
+    best = [i for i, d in enumerate(drafts) if used_truths[d.truth] == low]
+    return drafts.pop(best[int(rng.integers(len(best)))])
+
+
+def generate_benchmark(
+    seeds: Iterable[int],
+    per_house: int,
+    rng_seed: int,
+    *,
+    open_fraction: float = 0.15,
+    min_start_m: float = 4.0,
+    n_start_samples: int = 48,
+    sim_factory: Callable[[int], Simulator] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Benchmark rows (DESIGN §4.5) for the houses ``seeds``, ``per_house`` questions each (fewer
+    when a house has fewer valid candidates). ``sim_factory(seed)`` builds the simulator
+    (default: ``ProceduralSimulator(seed, assets="primitive")``); ``progress(done, total)`` is
+    called after every house."""
+    seeds = [int(s) for s in seeds]
+    if not isinstance(per_house, int) or per_house < 1:
+        raise ConfigError(f"per_house must be an integer >= 1, got {per_house!r}")
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"house seeds must be distinct, got {seeds!r}")
+    check_range("open_fraction", open_fraction, 0.0, 1.0)
+    check_range("min_start_m", min_start_m, 0.0, 1000.0)
+    factory = sim_factory or _default_factory
+    sims = [factory(s) for s in seeds]
+    try:
+        priors = Priors()
+        for sim in sims:
+            priors.add(sim.metadata)
+        rng = np.random.default_rng([rng_seed, 0xBE7C])
+        balancer = _LetterBalancer(rng)
+        asked: Counter = Counter()
+        used_truths: dict[str, Counter] = defaultdict(Counter)
+        rows: list[dict[str, Any]] = []
+        for done, (seed, sim) in enumerate(zip(seeds, sims, strict=True), start=1):
+            rows += _house_rows(
+                seed,
+                sim,
+                priors,
+                per_house,
+                rng,
+                balancer,
+                asked,
+                used_truths,
+                open_fraction,
+                min_start_m,
+                n_start_samples,
+            )
+            if progress is not None:
+                progress(done, len(seeds))
+        return rows
+    finally:
+        for sim in sims:
+            sim.close()
+
+
+def _house_rows(
+    seed,
+    sim,
+    priors,
+    per_house,
+    rng,
+    balancer,
+    asked,
+    used_truths,
+    open_fraction,
+    min_start_m,
+    n_start_samples,
+) -> list[dict[str, Any]]:
+    house_rng = np.random.default_rng([rng.integers(2**31), seed])
+    facts = HouseFacts(sim.metadata)
+    pool = {cat: build(facts, priors, house_rng) for cat, build in BUILDERS.items()}
+    nav = NavField(sim.metadata)
+    rows: list[dict[str, Any]] = []
+    seen_keys: set[str] = set()
+    while len(rows) < per_house:
+        live = [c for c, ds in pool.items() if ds]
+        if not live:
+            break
+        low = min(asked[c] for c in live)
+        cats = [c for c in live if asked[c] == low]
+        cat = cats[int(house_rng.integers(len(cats)))]
+        draft = _take(pool[cat], used_truths[cat], house_rng)
+        if draft.key in seen_keys:
+            continue
+        start = _start_pose(sim, nav, draft, house_rng, min_start_m, n_start_samples)
+        if start is None:
+            continue
+        seen_keys.add(draft.key)
+        asked[cat] += 1
+        used_truths[cat][draft.truth] += 1
+        (x, y, yaw), gt_m = start
+        n_asked = sum(v for k, v in asked.items() if k != OPEN_KEY)
+        if draft.open_answer is not None and asked[OPEN_KEY] < open_fraction * n_asked:
+            asked[OPEN_KEY] += 1  # open questions are counted under their category and here
+            question, choices, answer = draft.open_text or draft.text, None, draft.open_answer
+        else:
+            question = draft.text
+            choices, answer = _choices(draft, balancer, house_rng)
+        rows.append(
+            {
+                "question_id": f"procedural-{seed}-{len(rows):03d}",
+                "scene_id": f"procedural:{seed}",
+                "question": question,
+                "choices": choices,
+                "answer": answer,
+                "category": draft.category,
+                "targets": list(draft.targets),
+                "rooms": list(draft.rooms),
+                "init_pose": {"x": round(x, 4), "y": round(y, 4), "yaw": round(yaw, 5)},
+                "gt_path_length_m": round(gt_m, 3),
+                "evidence": [int(e) for e in draft.evidence],
+                "template": draft.key.split(":")[0],
+            }
+        )
+    return rows
+
+
+def write_jsonl(rows: Iterable[dict[str, Any]], path: str | Path) -> Path:
+    """Write rows as JSON lines, atomically (a temporary file renamed into place)."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=p.name + ".", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            for row in rows:
+                f.write(json.dumps(row, ensure_ascii=False) + "\n")
+        os.replace(tmp, p)
+    except (OSError, TypeError, ValueError) as e:
+        Path(tmp).unlink(missing_ok=True)
+        raise DataFormatError(f"cannot write benchmark: {e}", str(p)) from e
+    return p

@@ -1,0 +1,160 @@
+"""``load_benchmark(spec)``: every benchmark format into ``fasteqa.types.Question`` objects.
+
+Specs (the same as ``fasteqa eval --benchmark``):
+
+- ``FILE.jsonl`` or ``procedural:FILE.jsonl``: a procedural benchmark (DESIGN §4.5)
+- ``hm-eqa:CSV`` or ``hm-eqa:CSV,POSES_CSV`` (poses default to ``scene_init_poses.csv`` beside it)
+- ``mt-hm3d:CSV`` or ``mt-hm3d:CSV,POSES_CSV``
+- ``express:JSON`` (EXPRESS-Bench), ``a-eqa:JSON`` (A-EQA with start poses)
+- ``open-eqa:JSON`` or ``open-eqa:JSON,IDS_JSON`` (OpenEQA v0, optionally only the listed ids)
+
+Malformed input raises ``DataFormatError`` naming the file and line.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from fasteqa.bench.common import check_answer_letter, check_unique_ids, require_file
+from fasteqa.bench.express import load_express
+from fasteqa.bench.hmeqa import load_hm_eqa, load_mt_hm3d
+from fasteqa.bench.openeqa import load_a_eqa, load_open_eqa
+from fasteqa.config import check_choice
+from fasteqa.errors import DataFormatError
+from fasteqa.types import QUESTION_TYPES, Pose, Question
+
+PROCEDURAL_KEYS = ("question_id", "scene_id", "question", "answer", "category")
+
+
+def _str_tuple(row: dict, key: str, path: Path, line: int) -> tuple[str, ...]:
+    value = row.get(key) or []
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise DataFormatError(f"{key} must be a list of strings, got {value!r}", str(path), line)
+    return tuple(value)
+
+
+def _procedural_question(row: Any, path: Path, line: int) -> Question:
+    if not isinstance(row, dict):
+        raise DataFormatError(f"expected a JSON object, got {type(row).__name__}", str(path), line)
+    missing = [k for k in PROCEDURAL_KEYS if k not in row]
+    if missing:
+        raise DataFormatError(f"missing key(s) {', '.join(missing)}", str(path), line)
+    for key in ("question_id", "scene_id", "question", "category"):
+        if not isinstance(row[key], str) or not row[key]:
+            raise DataFormatError(f"{key} must be a non-empty string, got {row[key]!r}", str(path), line)
+    if row["category"] not in QUESTION_TYPES:
+        raise DataFormatError(
+            f"unknown category {row['category']!r}; valid: {', '.join(QUESTION_TYPES)}", str(path), line
+        )
+    choices = row.get("choices")
+    if choices is not None:
+        if not isinstance(choices, list) or len(choices) < 2 or not all(isinstance(c, str) for c in choices):
+            raise DataFormatError(
+                f"choices must be null or a list of >= 2 strings, got {choices!r}", str(path), line
+            )
+        answer = check_answer_letter(row["answer"], choices, path, line)
+        choices = tuple(choices)
+    else:
+        if not isinstance(row["answer"], str) or not row["answer"].strip():
+            raise DataFormatError("an open question needs a non-empty answer text", str(path), line)
+        answer = row["answer"].strip()
+    init_pose = None
+    if row.get("init_pose") is not None:
+        p = row["init_pose"]
+        try:
+            init_pose = Pose(float(p["x"]), float(p["y"]), float(p.get("yaw", 0.0)))
+        except (TypeError, KeyError, ValueError) as e:
+            raise DataFormatError(
+                f"init_pose must be {{x, y, yaw}} numbers, got {p!r}", str(path), line
+            ) from e
+        if not all(math.isfinite(v) for v in (init_pose.x, init_pose.y, init_pose.yaw_rad)):
+            raise DataFormatError(f"init_pose is not finite: {p!r}", str(path), line)
+    gt = row.get("gt_path_length_m")
+    if gt is not None and (not isinstance(gt, (int, float)) or not math.isfinite(gt) or gt < 0):
+        raise DataFormatError(f"gt_path_length_m must be null or a number >= 0, got {gt!r}", str(path), line)
+    evidence = row.get("evidence") or []
+    if not isinstance(evidence, list) or not all(
+        isinstance(e, int) and not isinstance(e, bool) for e in evidence
+    ):
+        raise DataFormatError(f"evidence must be a list of object ids, got {evidence!r}", str(path), line)
+    return Question(
+        question_id=row["question_id"],
+        scene_id=row["scene_id"],
+        question=row["question"],
+        choices=choices,
+        answer=answer,
+        category=row["category"],
+        targets=_str_tuple(row, "targets", path, line),
+        rooms=_str_tuple(row, "rooms", path, line),
+        init_pose=init_pose,
+        gt_path_length_m=None if gt is None else float(gt),
+        evidence=tuple(evidence),
+        extra_answers=_str_tuple(row, "extra_answers", path, line),
+        benchmark=str(row.get("benchmark") or "procedural"),
+        label=row.get("label"),
+    )
+
+
+def load_procedural(path: str | Path) -> list[Question]:
+    """A procedural benchmark ``.jsonl`` (one §4.5 row per line; blank lines are skipped)."""
+    p = require_file(path)
+    questions: list[Question] = []
+    ids: list[tuple[str, int]] = []
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError as e:
+        raise DataFormatError(f"not UTF-8 text: {e}", str(p)) from e
+    for line_no, text in enumerate(lines, start=1):
+        if not text.strip():
+            continue
+        try:
+            row = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise DataFormatError(f"invalid JSON: {e.msg} (column {e.colno})", str(p), line_no) from e
+        q = _procedural_question(row, p, line_no)
+        questions.append(q)
+        ids.append((q.question_id, line_no))
+    check_unique_ids(ids, p)
+    return questions
+
+
+def _one_or_two(
+    loader: Callable[..., list[Question]], max_files: int
+) -> Callable[[list[str]], list[Question]]:
+    def load(files: list[str]) -> list[Question]:
+        if not 1 <= len(files) <= max_files:
+            raise DataFormatError(f"expected at most {max_files} comma-separated file(s), got {files}")
+        return loader(*files)
+
+    return load
+
+
+LOADERS: dict[str, Callable[[list[str]], list[Question]]] = {
+    "procedural": _one_or_two(load_procedural, 1),
+    "hm-eqa": _one_or_two(load_hm_eqa, 2),
+    "mt-hm3d": _one_or_two(load_mt_hm3d, 2),
+    "express": _one_or_two(load_express, 1),
+    "a-eqa": _one_or_two(load_a_eqa, 1),
+    "open-eqa": _one_or_two(load_open_eqa, 2),
+}
+
+
+def parse_spec(spec: str) -> tuple[str, list[str]]:
+    """(kind, files) of a benchmark spec; a bare path is procedural. ConfigError on unknown kinds."""
+    spec = spec.strip()
+    kind, sep, rest = spec.partition(":")
+    if not sep or (len(kind) == 1 and kind.isalpha()):  # a bare path (or a drive letter)
+        return "procedural", [spec]
+    check_choice("benchmark kind", kind, tuple(LOADERS))
+    files = [f.strip() for f in rest.split(",") if f.strip()]
+    return kind, files
+
+
+def load_benchmark(spec: str) -> list[Question]:
+    """Load the questions of a benchmark spec (see the module docstring)."""
+    kind, files = parse_spec(spec)
+    return LOADERS[kind](files)

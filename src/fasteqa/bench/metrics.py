@@ -1,0 +1,273 @@
+"""Evaluation metrics, exactly as in the paper's supplementary (DESIGN §4.6), as pure functions.
+
+- SR = correct / N · 100 (multiple choice).
+- Normalized steps (paper) = mean_i q_i / sqrt(S_i · γ_s): q_i steps taken, S_i navigable area
+  (m²), γ_s the ratio between the squared step budget and the area. With the reference budget
+  max_steps = 3·sqrt(S), γ_s = 9 and sqrt(S_i · γ_s) is the (unrounded) budget.
+- Normalized steps (reference code) = mean over *successful* episodes of steps / max_steps.
+- LLM Score (EXPRESS-Bench) = mean σ_i / 5 · 100; LLM-Match (OpenEQA) = mean (σ_i − 1) / 4 · 100;
+  σ_i ∈ 1..5 from a judge, an unanswered question counts as σ = 1.
+- E_path = mean δ_i · l_i / max(p_i, l_i) · 100 with δ = (σ−1)/4 (OpenEQA, A-EQA), σ/5
+  (EXPRESS-Bench); l the ground-truth geodesic path length, p the agent's path length. For the
+  procedural benchmark δ = 1/0 (correct) for multiple choice and (σ−1)/4 for open questions.
+- Trials: K runs, mean ± std (population std, ddof = 0).
+
+Every function returns None where the metric has no data.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from fasteqa.config import check_choice
+
+BENCHMARK_KINDS = ("procedural", "hm-eqa", "mt-hm3d", "express", "a-eqa", "open-eqa")
+MULTIPLE_CHOICE_KINDS = ("hm-eqa", "mt-hm3d")
+OPEN_KINDS = ("express", "a-eqa", "open-eqa")
+DEFAULT_GAMMA_S = 9.0
+STEP_TIME_PARTS = ("render", "mapping", "planning", "perception", "reasoning")
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    return sum(values) / len(values) if values else None
+
+
+def success_rate(correct: Sequence[bool]) -> float | None:
+    """SR = correct / N · 100."""
+    return None if not correct else 100.0 * sum(bool(c) for c in correct) / len(correct)
+
+
+def normalized_steps_paper(
+    steps: Sequence[int], navigable_area_m2: Sequence[float], gamma_s: float = DEFAULT_GAMMA_S
+) -> float | None:
+    """mean_i q_i / sqrt(S_i · γ_s) over all episodes."""
+    if len(steps) != len(navigable_area_m2):
+        raise ValueError("steps and navigable_area_m2 must have the same length")
+    return _mean([q / math.sqrt(s * gamma_s) for q, s in zip(steps, navigable_area_m2, strict=True)])
+
+
+def normalized_steps_reference(
+    steps: Sequence[int], max_steps: Sequence[int], correct: Sequence[bool]
+) -> float | None:
+    """The reference code's figure: mean of steps / max_steps over the successful episodes."""
+    return _mean([q / m for q, m, c in zip(steps, max_steps, correct, strict=True) if c and m > 0])
+
+
+def _sigma(s: int | float | None) -> float:
+    """Unanswered (None) counts as σ = 1."""
+    return 1.0 if s is None else float(s)
+
+
+def llm_score(sigmas: Sequence[int | None]) -> float | None:
+    """EXPRESS-Bench LLM Score = mean σ / 5 · 100 (None → σ = 1)."""
+    return _mean([_sigma(s) / 5.0 * 100.0 for s in sigmas])
+
+
+def llm_match(sigmas: Sequence[int | None]) -> float | None:
+    """OpenEQA LLM-Match = mean (σ − 1) / 4 · 100 (None → σ = 1)."""
+    return _mean([(_sigma(s) - 1.0) / 4.0 * 100.0 for s in sigmas])
+
+
+def delta_open_eqa(sigma: int | None) -> float:
+    return (_sigma(sigma) - 1.0) / 4.0
+
+
+def delta_express(sigma: int | None) -> float:
+    return _sigma(sigma) / 5.0
+
+
+def e_path(
+    deltas: Sequence[float], gt_path_length_m: Sequence[float], path_length_m: Sequence[float]
+) -> float | None:
+    """E_path = mean δ_i · l_i / max(p_i, l_i) · 100 (an episode with l = p = 0 has ratio 1)."""
+    vals = []
+    for d, ll, p in zip(deltas, gt_path_length_m, path_length_m, strict=True):
+        denom = max(p, ll)
+        vals.append(d * (ll / denom if denom > 0 else 1.0) * 100.0)
+    return _mean(vals)
+
+
+def trials_stats(values: Sequence[float]) -> dict[str, Any]:
+    """{n, mean, std} of one metric over K trials (population std; std = 0 for one trial)."""
+    vals = [float(v) for v in values if v is not None]
+    if not vals:
+        return {"n": 0, "mean": None, "std": None}
+    mean = sum(vals) / len(vals)
+    return {"n": len(vals), "mean": mean, "std": math.sqrt(sum((v - mean) ** 2 for v in vals) / len(vals))}
+
+
+# ----------------------------------------------------------------------------- results rows
+
+
+def _is_mc(row: Mapping[str, Any]) -> bool:
+    return bool(row.get("choices"))
+
+
+def _answered(row: Mapping[str, Any]) -> bool:
+    pred = row.get("prediction")
+    return not row.get("error") and pred is not None and str(pred).strip() != ""
+
+
+def _sigmas(rows: Sequence[Mapping[str, Any]]) -> list[int | None] | None:
+    """σ per row (None = unanswered → 1); None when an answered row has not been judged yet."""
+    out: list[int | None] = []
+    for r in rows:
+        if r.get("llm_score") is not None:
+            out.append(r["llm_score"] if _answered(r) else None)
+        elif _answered(r):
+            return None
+        else:
+            out.append(None)
+    return out
+
+
+def _open_metric(rows: Sequence[Mapping[str, Any]], kind: str) -> float | None:
+    sig = _sigmas(rows)
+    if sig is None or not sig:
+        return None
+    return llm_score(sig) if kind == "express" else llm_match(sig)
+
+
+def _primary(rows: Sequence[Mapping[str, Any]], kind: str) -> dict[str, float | None]:
+    """The headline metric(s) of a group of rows: success_rate and/or llm_match / llm_score."""
+    mc = [r for r in rows if _is_mc(r)]
+    op = [r for r in rows if not _is_mc(r)]
+    out: dict[str, float | None] = {}
+    if kind in MULTIPLE_CHOICE_KINDS or (kind == "procedural" and mc):
+        out["success_rate"] = success_rate([bool(r.get("correct")) for r in mc])
+    if kind in ("a-eqa", "open-eqa") or (kind == "procedural" and op):
+        out["llm_match"] = _open_metric(op, "open-eqa")
+    if kind == "express":
+        out["llm_score"] = _open_metric(op, "express")
+    return out
+
+
+def _e_path_rows(rows: Sequence[Mapping[str, Any]], kind: str) -> float | None:
+    use = [r for r in rows if r.get("gt_path_length_m") is not None]  # p missing (an error): p = 0
+    if not use or kind in MULTIPLE_CHOICE_KINDS:
+        return None
+    deltas = []
+    for r in use:
+        if kind == "procedural" and _is_mc(r):
+            deltas.append(1.0 if r.get("correct") else 0.0)
+            continue
+        if r.get("llm_score") is None and _answered(r):
+            return None  # not judged yet
+        sigma = r.get("llm_score") if _answered(r) else None
+        deltas.append(delta_express(sigma) if kind == "express" else delta_open_eqa(sigma))
+    return e_path(
+        deltas,
+        [float(r["gt_path_length_m"]) for r in use],
+        [float(r.get("path_length_m") or 0.0) for r in use],
+    )
+
+
+def by_category(
+    rows: Sequence[Mapping[str, Any]], benchmark_kind: str, key: str | None = None
+) -> dict[str, dict[str, Any]]:
+    """{category: {n, success_rate | llm_match | llm_score}}. Groups by ``key``; by default by each
+    row's ``label`` (the benchmark's own category) when it has one, else by ``category``."""
+    groups: dict[str, list[Mapping[str, Any]]] = defaultdict(list)
+    for r in rows:
+        cat = r.get(key) if key else (r.get("label") or r.get("category"))
+        groups[str(cat if cat is not None else "other")].append(r)
+    return {cat: {"n": len(g), **_primary(g, benchmark_kind)} for cat, g in sorted(groups.items())}
+
+
+def _sum_counts(dicts: Iterable[Any]) -> dict[str, float]:
+    total: dict[str, float] = defaultdict(float)
+    for d in dicts:
+        if isinstance(d, Mapping):
+            for k, v in d.items():
+                if isinstance(v, (int, float)):
+                    total[k] += v
+                elif isinstance(v, Mapping):  # {role: {calls, ...}}
+                    for kk, vv in v.items():
+                        if isinstance(vv, (int, float)):
+                            total[f"{k}.{kk}"] += vv
+    return {k: (int(v) if float(v).is_integer() else v) for k, v in sorted(total.items())}
+
+
+def summarize(
+    rows: Sequence[Mapping[str, Any]], benchmark_kind: str, gamma_s: float = DEFAULT_GAMMA_S
+) -> dict[str, Any]:
+    """The ``summary.json`` of a run (DESIGN §4.4) from its ``results.jsonl`` rows.
+
+    Rows with an ``error`` count in ``n_errors`` and as failures (wrong / unanswered, σ = 1).
+    ``success_rate``, ``llm_match`` and ``llm_score`` are means over the trials (pooled when the
+    trials have equal size); ``trials`` gives {n, mean, std} of the headline metric per trial.
+    ``normalized_steps`` is the paper's (over the rows with ``navigable_area_m2``) and
+    ``normalized_steps_reference`` the reference code's. ``step_time_s`` in a row holds the
+    episode's seconds summed over its steps; ``mean_step_time_s`` and ``step_time_breakdown_s`` are
+    seconds per step over all episodes. ``model_calls`` and ``tokens`` are summed.
+    Metrics that do not apply to the benchmark are null.
+    """
+    check_choice("benchmark kind", benchmark_kind, BENCHMARK_KINDS)
+    kind = benchmark_kind
+    by_trial: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
+    for r in rows:
+        by_trial[int(r.get("trial", 0) or 0)].append(r)
+    per_trial = [_primary(g, kind) for _, g in sorted(by_trial.items())]
+
+    def trial_mean(name: str) -> float | None:
+        vals = [t.get(name) for t in per_trial]
+        if not vals or any(v is None for v in vals):
+            return None
+        return sum(vals) / len(vals)
+
+    headline = (
+        "success_rate"
+        if kind in MULTIPLE_CHOICE_KINDS
+        else "llm_score"
+        if kind == "express"
+        else ("llm_match" if kind in OPEN_KINDS else None)
+    )
+    if headline is None:  # procedural: success rate when it has multiple-choice rows
+        headline = "success_rate" if any(_is_mc(r) for r in rows) else "llm_match"
+
+    mc = [r for r in rows if _is_mc(r)]
+    ns_paper = None
+    with_area = [r for r in mc if r.get("navigable_area_m2")]  # errored episodes have no area
+    if with_area and kind not in OPEN_KINDS:
+        ns_paper = normalized_steps_paper(
+            [int(r.get("steps") or 0) for r in with_area],
+            [float(r["navigable_area_m2"]) for r in with_area],
+            gamma_s,
+        )
+    ns_ref = None
+    if mc and kind not in OPEN_KINDS:
+        ns_ref = normalized_steps_reference(
+            [int(r.get("steps") or 0) for r in mc],
+            [int(r.get("max_steps") or 0) for r in mc],
+            [bool(r.get("correct")) for r in mc],
+        )
+
+    total_steps = sum(int(r.get("steps") or 0) for r in rows)
+    times = [r.get("step_time_s") or {} for r in rows]
+    mean_step = breakdown = None
+    if total_steps > 0 and any(t for t in times):
+        mean_step = sum(float(t.get("total", 0.0)) for t in times) / total_steps
+        parts = sorted({k for t in times for k in t if k != "total"} | set(STEP_TIME_PARTS))
+        breakdown = {p: sum(float(t.get(p, 0.0)) for t in times) / total_steps for p in parts}
+    tokens = [r.get("tokens") for r in rows]
+    return {
+        "n_episodes": len(rows),
+        "n_errors": sum(1 for r in rows if r.get("error")),
+        "success_rate": trial_mean("success_rate"),
+        "normalized_steps": ns_paper,
+        "normalized_steps_reference": ns_ref,
+        "llm_match": trial_mean("llm_match"),
+        "llm_score": trial_mean("llm_score"),
+        "e_path": _e_path_rows(rows, kind),
+        "mean_step_time_s": mean_step,
+        "step_time_breakdown_s": breakdown,
+        "by_category": by_category(rows, kind),
+        "trials": {**trials_stats([t.get(headline) for t in per_trial]), "metric": headline},
+        "model_calls": _sum_counts(r.get("model_calls") for r in rows),
+        "tokens": sum(t for t in tokens if isinstance(t, (int, float)))
+        if any(isinstance(t, (int, float)) for t in tokens)
+        else _sum_counts(tokens) or None,
+    }

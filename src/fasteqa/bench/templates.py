@@ -1,0 +1,395 @@
+"""Question templates of the procedural benchmark: candidate questions ("drafts") from one house's
+ground truth, filtered so that the answer cannot be guessed without looking.
+
+Guessability is judged against ``Priors``: statistics over every house of the benchmark being
+generated (how often a category is in a room type, its colours, states and counts). A question is
+only asked when its answer varies across houses (e.g. a colour question needs a category whose
+most common colour has < 60 % of the instances), and distractors are drawn from what is plausible
+(other rooms where the object also occurs, categories that occur in that room type elsewhere).
+Every referred object is unique where the question names it (in its room, or in the house).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from fasteqa.bench.question_facts import (
+    MAX_COLOR_SHARE,
+    MAX_PRIOR,
+    Draft,
+    HouseFacts,
+    Priors,
+    display,
+    pick,
+    plural,
+    share,
+    top_share,
+)
+from fasteqa.bench.templates_comparison import comparison_drafts
+
+
+def location_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    named = {r.id for r in f.rooms}
+    for cat, objs in f.in_house.items():
+        room_ids = {o.room_id for o in objs}
+        if len(room_ids) != 1 or not room_ids <= named:
+            continue  # every instance must be in the one room that answers the question
+        truth_room = f.meta.room(objs[0].room_id)
+        others = [r for r in f.rooms if r.id != truth_room.id]
+        plausible = [r.name for r in others if pri.p_room(r.type, cat) > 0]
+        if len(plausible) < 2 or len(others) < 3:
+            continue  # the answer would follow from where such objects usually are
+        rest = [r.name for r in others if r.name not in plausible]
+        picks = list(rng.permutation(plausible))[:3]
+        picks += list(rng.permutation(rest))[: 3 - len(picks)]
+        d, verb = (display(cat), "is") if len(objs) == 1 else (plural(cat), "are")
+        text = pick(
+            rng,
+            [
+                f"Where {verb} the {d}?",
+                f"In which room can I find the {d}?",
+                f"Which room {verb} the {d} in?",
+                f"Where can I find the {d}?",
+            ],
+        )
+        ids = tuple(o.id for o in objs)
+        out.append(
+            Draft(
+                "location",
+                text,
+                truth_room.name,
+                tuple(str(p) for p in picks),
+                "free",
+                (cat,),
+                (truth_room.name,),
+                ids,
+                visit_objects=ids[:1],
+                avoid_rooms=(truth_room.id,),
+                open_text=f"Which room {verb} the {d} in?",
+                open_answer=truth_room.name,
+                key=f"loc:{cat}",
+            )
+        )
+    return out
+
+
+def existence_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    cats = sorted({c for (_, c) in pri.room_has})
+    for room in f.rooms:
+        present = f.cats_in(room)
+        for cat in cats:
+            p = pri.p_room(room.type, cat)
+            if not 1 - MAX_PRIOR <= p <= MAX_PRIOR:
+                continue
+            yes = cat in present
+            objs = f.in_room.get((room.id, cat), []) if yes else []
+            d = display(cat)
+            text = pick(
+                rng,
+                [
+                    f"Is there a {d} in the {room.name}?",
+                    f"Does the {room.name} have a {d}?",
+                    f"Can you find a {d} in the {room.name}?",
+                ],
+            )
+            ids = tuple(o.id for o in objs)
+            out.append(
+                Draft(
+                    "existence",
+                    text,
+                    "Yes" if yes else "No",
+                    ("No" if yes else "Yes",),
+                    "binary",
+                    (cat,),
+                    (room.name,),
+                    ids,
+                    visit_objects=ids[:1],
+                    visit_rooms=() if yes else (room.id,),
+                    avoid_rooms=(room.id,),
+                    key=f"ex:{room.id}:{cat}",
+                )
+            )
+    for cat in sorted(pri.house_has):
+        if not 1 - MAX_PRIOR <= pri.p_house(cat) <= MAX_PRIOR:
+            continue
+        objs = f.in_house.get(cat, [])
+        d = display(cat)
+        text = pick(rng, [f"Is there a {d} anywhere in the house?", f"Does this house have a {d}?"])
+        ids = tuple(o.id for o in objs)
+        all_rooms = tuple(r.id for r in f.meta.rooms)
+        out.append(
+            Draft(
+                "existence",
+                text,
+                "Yes" if objs else "No",
+                ("No" if objs else "Yes",),
+                "binary",
+                (cat,),
+                tuple(sorted({f.room_name(o.room_id) for o in objs})),
+                ids,
+                visit_objects=ids[:1],
+                visit_rooms=() if objs else all_rooms,
+                avoid_rooms=tuple(sorted({o.room_id for o in objs})),
+                key=f"exh:{cat}",
+            )
+        )
+    return out
+
+
+OPPOSITE_STATE = {"on": "off", "off": "on", "open": "closed", "closed": "open"}
+
+
+def state_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    for room in f.rooms:
+        for cat in sorted(f.cats_in(room)):
+            objs = f.in_room[room.id, cat]
+            if len(objs) != 1 or not objs[0].state:
+                continue
+            o, states = objs[0], pri.states[cat]
+            if top_share(states) > MAX_PRIOR or len(states) < 2:
+                continue
+            other = OPPOSITE_STATE.get(o.state) or next(s for s, _ in states.most_common() if s != o.state)
+            a, b = (o.state, other) if rng.random() < 0.5 else (other, o.state)
+            d = display(cat)
+            text = pick(
+                rng,
+                [
+                    f"Is the {d} in the {room.name} {a} or {b}?",
+                    f"Is the {d} in the {room.name} currently {a} or {b}?",
+                    f"Was the {d} in the {room.name} left {a} or {b}?",
+                ],
+            )
+            out.append(
+                Draft(
+                    "state",
+                    text,
+                    o.state.capitalize(),
+                    (other.capitalize(),),
+                    "binary",
+                    (cat,),
+                    (room.name,),
+                    (o.id,),
+                    visit_objects=(o.id,),
+                    avoid_rooms=(room.id,),
+                    open_text=f"Is the {d} in the {room.name} {a} or {b}?",
+                    open_answer=o.state,
+                    key=f"st:{o.id}",
+                )
+            )
+    return out
+
+
+def identification_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    all_cats = sorted({c for (_, c) in pri.room_has})
+    for room in f.rooms:
+        present = f.cats_in(room)
+        absent = [c for c in all_cats if c not in present and pri.p_room(room.type, c) > 0]
+        for cat in sorted(present):
+            if pri.p_room(room.type, cat) > MAX_PRIOR or len(absent) < 3:
+                continue
+            picks = [display(c) for c in rng.permutation(absent)[:3]]
+            text = pick(
+                rng,
+                [
+                    f"Which of these is in the {room.name}?",
+                    f"Which of the following can be found in the {room.name}?",
+                    f"What is in the {room.name}?",
+                ],
+            )
+            ids = tuple(o.id for o in f.in_room[room.id, cat])
+            out.append(
+                Draft(
+                    "identification",
+                    text,
+                    display(cat),
+                    tuple(picks),
+                    "free",
+                    (),
+                    (room.name,),
+                    ids,
+                    visit_objects=ids[:1],
+                    avoid_rooms=(room.id,),
+                    key=f"id:{room.id}:{cat}",
+                )
+            )
+        # "What is next to the X?": the nearest object, clearly nearer than the second nearest
+        for cat in sorted(present):
+            anchors = f.in_room[room.id, cat]
+            if len(anchors) != 1:
+                continue
+            a = anchors[0]
+            near = list(
+                (float(np.hypot(o.position[0] - a.position[0], o.position[1] - a.position[1])), o)
+                for o in f.meta.objects
+                if o.room_id == room.id and o.category not in (cat, "rug")
+            )
+            near.sort(key=lambda t: (t[0], t[1].id))
+            if len(near) < 2 or near[0][0] > 1.5 or near[1][0] - near[0][0] < 0.5:
+                continue
+            nb = near[0][1]
+            distract = [display(c) for c in sorted(present - {cat, nb.category, "rug"})]
+            if len(distract) < 3:
+                continue
+            picks = [str(x) for x in rng.permutation(distract)[:3]]
+            text = pick(
+                rng,
+                [
+                    f"What is next to the {display(cat)} in the {room.name}?",
+                    f"What is beside the {display(cat)} in the {room.name}?",
+                ],
+            )
+            out.append(
+                Draft(
+                    "identification",
+                    text,
+                    display(nb.category),
+                    tuple(picks),
+                    "free",
+                    (display(cat),),
+                    (room.name,),
+                    (nb.id, a.id),
+                    visit_objects=(a.id,),
+                    avoid_rooms=(room.id,),
+                    open_text=f"What is next to the {display(cat)} in the {room.name}?",
+                    open_answer=display(nb.category),
+                    key=f"nx:{a.id}",
+                )
+            )
+    return out
+
+
+def _count_ok(counts: Counter, n: int) -> bool:
+    return sum(counts.values()) >= 2 and share(counts, n) <= MAX_PRIOR and top_share(counts) <= MAX_PRIOR
+
+
+def count_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    for room in f.rooms:
+        for cat in sorted(f.cats_in(room)):
+            objs = f.in_room[room.id, cat]
+            if not _count_ok(pri.room_counts[room.type, cat], len(objs)):
+                continue
+            text = pick(
+                rng,
+                [
+                    f"How many {plural(cat)} are in the {room.name}?",
+                    f"How many {plural(cat)} are there in the {room.name}?",
+                    f"Count the {plural(cat)} in the {room.name}: how many are there?",
+                ],
+            )
+            ids = tuple(o.id for o in objs)
+            out.append(
+                Draft(
+                    "count",
+                    text,
+                    str(len(objs)),
+                    (),
+                    "numeric",
+                    (cat,),
+                    (room.name,),
+                    ids,
+                    visit_objects=ids,
+                    avoid_rooms=(room.id,),
+                    open_text=f"How many {plural(cat)} are in the {room.name}?",
+                    open_answer=str(len(objs)),
+                    key=f"ct:{room.id}:{cat}",
+                )
+            )
+    for cat, objs in f.in_house.items():
+        if len(objs) < 2 or not _count_ok(pri.house_counts[cat], len(objs)) or len(objs) > 8:
+            continue
+        ids = tuple(o.id for o in objs)
+        rooms = tuple(sorted({f.room_name(o.room_id) for o in objs}))
+        out.append(
+            Draft(
+                "count",
+                f"How many {plural(cat)} are there in the house?",
+                str(len(objs)),
+                (),
+                "numeric",
+                (cat,),
+                rooms,
+                ids,
+                visit_objects=ids,
+                avoid_rooms=tuple(sorted({o.room_id for o in objs})),
+                key=f"cth:{cat}",
+            )
+        )
+    return out
+
+
+def attribute_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    out = []
+    for room in f.rooms:
+        for cat in sorted(f.cats_in(room)):
+            objs = f.in_room[room.id, cat]
+            if len(objs) != 1 or not objs[0].color or top_share(pri.colors[cat]) > MAX_COLOR_SHARE:
+                continue
+            o = objs[0]
+            pool = [c for c, _ in pri.colors[cat].most_common() if c != o.color]
+            if len(pool) < 3:
+                continue
+            picks = [str(c) for c in rng.permutation(pool[:6])[:3]]
+            d = display(cat)
+            text = pick(
+                rng,
+                [
+                    f"What color is the {d} in the {room.name}?",
+                    f"What is the color of the {d} in the {room.name}?",
+                    f"Which color does the {d} in the {room.name} have?",
+                ],
+            )
+            out.append(
+                Draft(
+                    "attribute",
+                    text,
+                    o.color,
+                    tuple(picks),
+                    "free",
+                    (cat,),
+                    (room.name,),
+                    (o.id,),
+                    visit_objects=(o.id,),
+                    avoid_rooms=(room.id,),
+                    open_text=f"What color is the {d} in the {room.name}?",
+                    open_answer=o.color,
+                    key=f"co:{o.id}",
+                )
+            )
+        if room.wall_color and top_share(pri.wall_colors) <= MAX_COLOR_SHARE:
+            pool = [c for c, _ in pri.wall_colors.most_common() if c != room.wall_color]
+            if len(pool) >= 3:
+                picks = [str(c) for c in rng.permutation(pool)[:3]]
+                out.append(
+                    Draft(
+                        "attribute",
+                        f"What color are the walls of the {room.name}?",
+                        room.wall_color,
+                        tuple(picks),
+                        "free",
+                        ("wall",),
+                        (room.name,),
+                        (),
+                        visit_rooms=(room.id,),
+                        avoid_rooms=(room.id,),
+                        key=f"wall:{room.id}",
+                    )
+                )
+    return out
+
+
+BUILDERS = {
+    "location": location_drafts,
+    "existence": existence_drafts,
+    "state": state_drafts,
+    "identification": identification_drafts,
+    "count": count_drafts,
+    "attribute": attribute_drafts,
+    "comparison": comparison_drafts,
+}
