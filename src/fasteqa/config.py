@@ -6,7 +6,11 @@ Sub-configs live next to the code they configure and are collected here; the top
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 from fasteqa.errors import ConfigError
 
@@ -60,3 +64,115 @@ class CameraConfig:
         from fasteqa.types import Intrinsics
 
         return Intrinsics.from_hfov(self.width, self.height, self.hfov_deg)
+
+
+# ----------------------------------------------------------------------------- the whole system
+# Sub-configs live next to the code they configure. They are referenced lazily here so that
+# importing ``fasteqa.config`` (for the check helpers above) never imports the sub-packages.
+
+POLICIES = ("fast-eqa", "fbe", "random", "blind")
+
+
+def _lazy_default(module: str, name: str):
+    def make():
+        return getattr(importlib.import_module(module), name)()
+
+    return field(default_factory=make)
+
+
+@dataclass(frozen=True)
+class FastEQAConfig:
+    """Everything that determines an episode: world, mapping, memory, agent, perception."""
+
+    policy: str = "fast-eqa"
+    """Exploration policy: fast-eqa (doorways + local relevance), fbe, random or blind."""
+    seed: int = 0
+    """Seed of every random choice the agent makes (random policy, tie breaks)."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """The agent's RGB-D camera."""
+    house: Any = _lazy_default("fasteqa.sim.procedural.config", "HouseConfig")
+    """Procedural house generation (used for procedural:SEED scenes)."""
+    mapping: Any = _lazy_default("fasteqa.mapping.config", "MappingConfig")
+    """TSDF mapping, doorway and frontier detection, path planning."""
+    agent: Any = _lazy_default("fasteqa.agent.config", "AgentConfig")
+    """The exploration loop, local relevance steps and the bounded memory."""
+    perception: Any = _lazy_default("fasteqa.perception.config", "PerceptionConfig")
+    """Which backend serves each perception role, and the backends' settings."""
+
+    def __post_init__(self) -> None:
+        check_choice("policy", self.policy, POLICIES)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ConfigError(f"seed must be an integer, got {self.seed!r}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able nested dict (the resolved config saved with every run)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> FastEQAConfig:
+        """Inverse of ``to_dict``; missing keys take defaults, unknown keys are an error."""
+        return _from_dict(cls, data, cls(), "")
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> FastEQAConfig:
+        """A copy with dotted keys replaced, e.g. ``{"agent.memory.k": 5, "policy": "fbe"}``."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            node = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                if not isinstance(node.get(p), dict):
+                    raise ConfigError(f"unknown config key {key!r}")
+                node = node[p]
+            if parts[-1] not in node:
+                valid = ", ".join(sorted(node))
+                raise ConfigError(f"unknown config key {key!r}; valid at this level: {valid}")
+            node[parts[-1]] = value
+        return FastEQAConfig.from_dict(data)
+
+
+def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) -> Any:
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"config section {prefix or '<root>'!r} must be a mapping, got {data!r}")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"unknown config key {prefix + unknown[0]!r}; valid: {', '.join(sorted(names))}")
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value, sub_default = data[f.name], getattr(default, f.name)
+        if dataclasses.is_dataclass(sub_default) and isinstance(value, Mapping):
+            value = _from_dict(type(sub_default), value, sub_default, prefix + f.name + ".")
+        elif isinstance(sub_default, tuple) and isinstance(value, list):
+            value = tuple(value)
+        kwargs[f.name] = value
+    try:
+        return cls(**kwargs)
+    except TypeError as e:
+        raise ConfigError(f"invalid config section {prefix or '<root>'!r}: {e}") from e
+
+
+def _ablation(**overrides: Any) -> Callable[[], FastEQAConfig]:
+    return lambda: FastEQAConfig().with_overrides(overrides)
+
+
+PRESETS: dict[str, Callable[[], FastEQAConfig]] = {
+    "fast-eqa": FastEQAConfig,
+    "fbe": _ablation(policy="fbe"),
+    "random": _ablation(policy="random"),
+    "blind": _ablation(policy="blind"),
+    # The paper's ablations (Table 5): without doorway frontiers, without CLIP (λ = 0), without
+    # VLM scoring (λ = 1), without chain of thought; and the memory-size sweep k = 1..6.
+    "no-doorways": _ablation(**{"agent.doorway_frontiers": False}),
+    "no-clip": _ablation(**{"agent.memory.lam": 0.0}),
+    "no-vlm": _ablation(**{"agent.memory.lam": 1.0}),
+    "no-cot": _ablation(**{"agent.chain_of_thought": False}),
+    **{f"k{k}": _ablation(**{"agent.memory.k": k}) for k in range(1, 7)},
+}
+
+
+def get_preset(name: str) -> FastEQAConfig:
+    """The named preset; ConfigError listing the valid names otherwise."""
+    check_choice("preset", name, tuple(PRESETS))
+    return PRESETS[name]()

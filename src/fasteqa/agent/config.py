@@ -1,0 +1,92 @@
+"""Configuration of the agent loop and its bounded memory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from fasteqa.config import ConfigError, check_positive, check_range
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    """Bounded memory: per target the k views with the highest λ·rel_CLIP + (1-λ)·p_VLM(yes)."""
+
+    k: int = 3
+    """Views kept per target (paper: 3)."""
+    lam: float = 0.7
+    """λ, the weight of target relevance (CLIP role) against question relevance (VLM p(yes))."""
+    downsample: int = 4
+    """Kept views are stored at 1/downsample of the camera resolution."""
+    dedup_distance_m: float = 0.5
+    """Two views closer than this and ..."""
+    dedup_yaw_deg: float = 25.0
+    """... facing within this angle are near-identical: only the better one is kept."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.k, bool) or not isinstance(self.k, int) or self.k < 1:
+            raise ConfigError(f"agent.memory.k must be an integer >= 1, got {self.k!r}")
+        check_range("agent.memory.lam", self.lam, 0.0, 1.0)
+        if not isinstance(self.downsample, int) or self.downsample < 1:
+            raise ConfigError(f"agent.memory.downsample must be an integer >= 1, got {self.downsample!r}")
+        check_range("agent.memory.dedup_distance_m", self.dedup_distance_m, 0.0, 100.0)
+        check_range("agent.memory.dedup_yaw_deg", self.dedup_yaw_deg, 0.0, 180.0)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The exploration loop (paper §4) and its reference-code defaults."""
+
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    """The bounded per-target memory."""
+    budget_factor: float = 3.0
+    """Step budget = int(sqrt(navigable area in m²) * budget_factor)."""
+    max_steps: int | None = None
+    """Hard cap on the step budget (None: only the formula)."""
+    max_step_m: float = 3.0
+    """Longest translation of one step, metres."""
+    spin_views: int = 6
+    """Views of the initial 360° spin that seeds the map (0 disables it)."""
+    doorway_frontiers: bool = True
+    """Global exploration heads for narrow openings first (False: plain frontiers)."""
+    local_relevance: bool = True
+    """Walk toward relevant rooms seen from outside and spin inside them (FAST-EQA's local step)."""
+    local_fraction: float = 0.6
+    """Fraction of the way walked toward the back-projected room centroid."""
+    heatmap_threshold: float = 0.5
+    """Room heatmap threshold before the largest contour is taken."""
+    min_room_confidence: float = 0.05
+    """Room detections below this confidence are ignored."""
+    inside_fraction: float = 0.6
+    """The agent is inside a room when the room covers this much of the view's lower centre."""
+    local_turn_deg: float = 90.0
+    """Turn of each in-room look-around."""
+    local_max_turns: int = 3
+    """In-room turns before the room is marked explored."""
+    local_revisit_m: float = 2.0
+    """A room approached or spun in within this distance is not approached again."""
+    stop_check_min_score: float = 0.5
+    """Ask the stop decider outside the in-room spin only when the best memory score reaches this."""
+    min_steps_before_stop: int = 1
+    """Never stop before this many exploration steps."""
+    obstruction_depth_m: float = 0.35
+    """A view whose central median depth is below this (or blank) triggers a turn."""
+    chain_of_thought: bool = True
+    """Answer with a chain-of-thought prompt (False for the paper's ablation)."""
+
+    def __post_init__(self) -> None:
+        check_positive("agent.budget_factor", self.budget_factor)
+        if self.max_steps is not None and (not isinstance(self.max_steps, int) or self.max_steps < 1):
+            raise ConfigError(f"agent.max_steps must be None or an integer >= 1, got {self.max_steps!r}")
+        check_positive("agent.max_step_m", self.max_step_m)
+        if not isinstance(self.spin_views, int) or self.spin_views < 0:
+            raise ConfigError(f"agent.spin_views must be an integer >= 0, got {self.spin_views!r}")
+        check_range("agent.local_fraction", self.local_fraction, 0.0, 1.0)
+        check_range("agent.heatmap_threshold", self.heatmap_threshold, 0.0, 1.0)
+        check_range("agent.min_room_confidence", self.min_room_confidence, 0.0, 1.0)
+        check_range("agent.inside_fraction", self.inside_fraction, 0.0, 1.0)
+        check_range("agent.local_turn_deg", self.local_turn_deg, 1.0, 360.0)
+        if not isinstance(self.local_max_turns, int) or self.local_max_turns < 0:
+            raise ConfigError(f"agent.local_max_turns must be an integer >= 0, got {self.local_max_turns!r}")
+        check_range("agent.local_revisit_m", self.local_revisit_m, 0.0, 100.0)
+        check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
+        check_range("agent.obstruction_depth_m", self.obstruction_depth_m, 0.0, 10.0)

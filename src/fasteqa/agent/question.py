@@ -1,0 +1,31 @@
+"""Turn a benchmark question into the targets T and rooms R the agent explores for."""
+
+from __future__ import annotations
+
+import logging
+
+from fasteqa.errors import ModelResponseError
+from fasteqa.perception.base import QuestionParser
+from fasteqa.types import ParsedQuestion, Question, Target
+
+log = logging.getLogger(__name__)
+
+
+def parse_question(parser: QuestionParser, question: Question) -> ParsedQuestion:
+    """Parse with the configured parser; fall back to the lexical parser when the model fails.
+
+    The result always has at least one target: when nothing could be extracted, the question
+    text itself is the target, so relevance scoring still has something to look for.
+    """
+    try:
+        parsed = parser.parse(question.question, question.choices)
+    except ModelResponseError as e:
+        from fasteqa.perception.lexical import LexicalParser
+
+        log.warning("question parser failed (%s); using the lexical parser", e)
+        parsed = LexicalParser().parse(question.question, question.choices)
+    if not parsed.targets:
+        parsed = ParsedQuestion(
+            (Target(question.question),), parsed.rooms, parsed.question_type, parsed.source
+        )
+    return parsed

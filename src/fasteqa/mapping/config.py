@@ -1,0 +1,133 @@
+"""Configuration of the mapping and exploration core (TSDF, 2D maps, doorways, frontiers, paths).
+
+Defaults follow the reference research code (Explore-EQA / FAST-EQA): 0.1 m voxels, truncation of
+5 voxels, "explored" from the lower 40 % and middle 50 % of each image within 3.5 m, free space at
+0.4 m above the floor, doorway test ±0.5 m, DBSCAN eps 5 voxels and min_samples 3, steps of 3 m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fasteqa.config import check_positive, check_range
+from fasteqa.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class MappingConfig:
+    """Every threshold of the mapper; heights are metres above the floor (the lowest z bound)."""
+
+    voxel_size_m: float = 0.1
+    """Edge length of a TSDF voxel and of a 2D map cell, metres."""
+    truncation_voxels: int = 5
+    """TSDF truncation distance in voxels (the signed distance is clipped to ±this)."""
+    integrate_max_depth_m: float = 5.0
+    """Depth beyond this is ignored when integrating (as are 0, NaN and inf)."""
+    explored_max_depth_m: float = 3.5
+    """A voxel counts as explored only when it lies closer than this to the camera (z-depth)."""
+    explored_rows_fraction: float = 0.4
+    """Only the lowest this fraction of image rows marks space as explored."""
+    explored_cols_fraction: float = 0.5
+    """Only the middle this fraction of image columns marks space as explored."""
+    free_height_m: float = 0.4
+    """Height of the slice on which free space is decided (and the height of the 2D maps)."""
+    floor_clearance_m: float = 0.2
+    """Surfaces below this height are floor ("ground below"); obstacles start above it."""
+    obstacle_max_height_m: float = 1.6
+    """Observed surfaces between floor_clearance_m and this height make a cell occupied."""
+    floor_margin_m: float = 0.2
+    """The volume extends this far below the floor so that the floor surface is inside it."""
+    agent_radius_m: float = 0.18
+    """Cells closer than this to a non-free cell are not "safe" (planning avoids them)."""
+    init_clearance_m: float = 0.5
+    """Radius of the disc around the first agent position that counts as free (the agent's own
+    footprint is never seen by its camera)."""
+    unsafe_cost: float = 10.0
+    """Path cost multiplier of a reachable cell that is not safe (close to an obstacle)."""
+    doorway_delta_m: float = 0.6
+    """Doorway test distance Δ: a free cell with occupied cells within Δ on both sides along x, or
+    on both sides along y, is a narrow-opening candidate (paper eq. 1), so gaps up to 2Δ wide are
+    found. The paper uses 0.5 m (HM3D doors); 0.6 m also finds the 1.0-1.1 m doors of the
+    procedural houses."""
+    doorway_min_width_m: float = 0.4
+    """Gaps narrower than this are not doorways (notches in jagged walls)."""
+    doorway_max_depth_m: float = 1.3
+    """A doorway gap may be at most this deep (across its wall); longer narrow runs are corridors
+    and are not doorway candidates (their ends and side doors still are)."""
+    lintel_band_m: tuple[float, float] | None = (1.9, 2.5)
+    """Heights (min, max) where a doorway has wall above it (a lintel). A cluster whose cells have
+    that band observed and empty (free space above, as between furniture) is not a doorway;
+    unobserved bands are given the benefit of the doubt. None disables the test."""
+    dbscan_eps_voxels: float = 5.0
+    """DBSCAN neighbourhood radius for doorway candidates, in cells (Euclidean, inclusive)."""
+    dbscan_min_samples: int = 3
+    """DBSCAN core-point threshold: candidates within eps (the point itself included)."""
+    min_doorway_cluster_cells: int = 6
+    """Doorway clusters with fewer cells are dropped (jagged wall cells fire the test too)."""
+    min_frontier_cluster_cells: int = 5
+    """Frontier clusters with fewer cells are dropped."""
+    unexplored_weight: float = 1.0
+    """Weight of (1 - explored fraction of the 7x7 patch) in the doorway score."""
+    span_weight: float = 0.5
+    """Weight of the cluster span (metres, largest extent) in the doorway score."""
+    frontier_max_cluster_cells: int = 40
+    """Frontier components with more cells are split into arcs of at most this many cells."""
+    frontier_distance_weight: float = 0.5
+    """Frontier score = size/max_size - this · distance/max_distance (distance from the agent)."""
+    visited_radius_m: float = 1.0
+    """Doorways and frontiers whose centre lies within this of a visited point are done."""
+    snap_radius_m: float = 1.0
+    """Cluster centres are snapped to a reachable cell at most this far away, or dropped."""
+    max_step_m: float = 3.0
+    """Longest straight move ``Mapper.step_toward`` returns, metres."""
+    plan_window_margin_m: float = 3.0
+    """A* first searches the box around start and goal grown by this; then the whole map."""
+
+    def __post_init__(self) -> None:
+        check_positive("mapping.voxel_size_m", self.voxel_size_m)
+        if int(self.truncation_voxels) != self.truncation_voxels or self.truncation_voxels < 1:
+            raise ConfigError(f"mapping.truncation_voxels must be an integer >= 1, got {self.truncation_voxels!r}")
+        check_positive("mapping.integrate_max_depth_m", self.integrate_max_depth_m)
+        check_positive("mapping.explored_max_depth_m", self.explored_max_depth_m)
+        check_range("mapping.explored_rows_fraction", self.explored_rows_fraction, 0.0, 1.0)
+        check_range("mapping.explored_cols_fraction", self.explored_cols_fraction, 0.0, 1.0)
+        check_positive("mapping.free_height_m", self.free_height_m)
+        check_positive("mapping.floor_clearance_m", self.floor_clearance_m)
+        if not self.floor_clearance_m < self.free_height_m <= self.obstacle_max_height_m:
+            raise ConfigError(
+                "mapping heights must satisfy floor_clearance_m < free_height_m <= obstacle_max_height_m, "
+                f"got {self.floor_clearance_m!r}, {self.free_height_m!r}, {self.obstacle_max_height_m!r}"
+            )
+        check_positive("mapping.floor_margin_m", self.floor_margin_m)
+        check_range("mapping.agent_radius_m", self.agent_radius_m, 0.0, 5.0)
+        check_range("mapping.init_clearance_m", self.init_clearance_m, 0.0, 10.0)
+        check_range("mapping.unsafe_cost", self.unsafe_cost, 1.0, 1e6)
+        check_positive("mapping.doorway_delta_m", self.doorway_delta_m)
+        if self.doorway_delta_m < self.voxel_size_m:
+            raise ConfigError(
+                f"mapping.doorway_delta_m must be >= voxel_size_m ({self.voxel_size_m}), got {self.doorway_delta_m!r}"
+            )
+        check_positive("mapping.doorway_max_depth_m", self.doorway_max_depth_m)
+        check_range("mapping.doorway_min_width_m", self.doorway_min_width_m, 0.0, 2 * self.doorway_delta_m)
+        if self.lintel_band_m is not None:
+            lo, hi = self.lintel_band_m
+            if not 0 < lo < hi:
+                raise ConfigError(f"mapping.lintel_band_m must be (min, max) with 0 < min < max, got {self.lintel_band_m!r}")
+        check_positive("mapping.dbscan_eps_voxels", self.dbscan_eps_voxels)
+        if self.dbscan_eps_voxels > 50:
+            raise ConfigError(f"mapping.dbscan_eps_voxels must be <= 50, got {self.dbscan_eps_voxels!r}")
+        for name in ("dbscan_min_samples", "min_doorway_cluster_cells", "min_frontier_cluster_cells",
+                     "frontier_max_cluster_cells"):
+            value = getattr(self, name)
+            if int(value) != value or value < 1:
+                raise ConfigError(f"mapping.{name} must be an integer >= 1, got {value!r}")
+        for name in ("unexplored_weight", "span_weight", "frontier_distance_weight"):
+            check_range(f"mapping.{name}", getattr(self, name), 0.0, 1e6)
+        check_positive("mapping.visited_radius_m", self.visited_radius_m)
+        check_positive("mapping.snap_radius_m", self.snap_radius_m)
+        check_positive("mapping.max_step_m", self.max_step_m)
+        check_range("mapping.plan_window_margin_m", self.plan_window_margin_m, 0.0, 1e6)
+
+    @property
+    def truncation_m(self) -> float:
+        return self.truncation_voxels * self.voxel_size_m

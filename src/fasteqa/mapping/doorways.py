@@ -1,0 +1,164 @@
+"""Narrow-opening (doorway, hallway) candidates, grid DBSCAN clustering and the doorway score.
+
+Candidate rule (paper eq. 1, vectorised with array scans): a free cell with occupied cells within
+Δ on both sides along x, or along y. The rule is applied to whole gaps: every free cell of a free
+run (along x or y) that is bounded by occupied cells at both ends and at most 2Δ long is a
+candidate, not just the one or two central cells whose ±Δ neighbours happen to be wall, so a door
+gap gives a cluster as wide as the door and as deep as the wall.
+
+Clustering is DBSCAN on the integer cell coordinates (Euclidean eps in cells, inclusive; a point
+is core when at least ``min_samples`` candidates, itself included, lie within eps). Because the
+points lie on a grid, the eps-neighbourhood is a fixed set of offsets and the numba kernel below
+finds the same clusters as ``sklearn.cluster.DBSCAN(eps, min_samples)`` in O(points x offsets):
+identical core points and core partition; a border point reachable from two clusters may be
+given to either (as in scikit-learn, where it depends on the visiting order).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from fasteqa.mapping.free_space import disc_offsets
+
+
+def _runs(mask: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """For every cell: (index of the last False cell before it, first False cell after it) along
+    ``axis`` (-1 and n beyond the edges); the run of True cells holding a cell lies in between."""
+    n = mask.shape[axis]
+    shape = [1] * mask.ndim
+    shape[axis] = n
+    idx = np.arange(n).reshape(shape)
+    blocked = ~mask
+    prev = np.maximum.accumulate(np.where(blocked, idx, -1), axis=axis)
+    nxt = np.flip(np.minimum.accumulate(np.flip(np.where(blocked, idx, n), axis=axis), axis=axis), axis=axis)
+    return prev, nxt
+
+
+def _gap_along(free: np.ndarray, occupied: np.ndarray, min_width: int, max_width: int, axis: int) -> np.ndarray:
+    """Free cells of runs along ``axis`` that are bounded by occupied cells at both ends and hold
+    ``min_width`` to ``max_width`` cells."""
+    n = free.shape[axis]
+    prev, nxt = _runs(free, axis)
+    prev_occ = np.take_along_axis(occupied, np.clip(prev, 0, n - 1), axis=axis) & (prev >= 0)
+    next_occ = np.take_along_axis(occupied, np.clip(nxt, 0, n - 1), axis=axis) & (nxt < n)
+    width = nxt - prev - 1
+    return free & prev_occ & next_occ & (width <= max_width) & (width >= min_width)
+
+
+def _short_runs(mask: np.ndarray, max_length: int, axis: int) -> np.ndarray:
+    """Cells of ``mask`` whose run of True cells along ``axis`` is at most ``max_length`` long."""
+    prev, nxt = _runs(mask, axis)
+    return mask & (nxt - prev - 1 <= max_length)
+
+
+def doorway_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int,
+                       max_depth_cells: int | None = None, min_width_cells: int = 1) -> np.ndarray:
+    """Both orientations of ``oriented_candidates`` in one mask."""
+    gap_x, gap_y = oriented_candidates(occupied, free, delta_cells, max_depth_cells, min_width_cells)
+    return gap_x | gap_y
+
+
+def oriented_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int,
+                        max_depth_cells: int | None = None,
+                        min_width_cells: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(gap_x, gap_y): (X, Y) bool narrow-opening candidates bounded along x and along y: free cells with an occupied cell within Δ on both
+    sides along x or along y, extended to the whole free gap between those occupied cells (a
+    free run bounded by occupied cells at both ends, ``min_width_cells`` to 2Δ cells long).
+
+    With ``max_depth_cells``, a gap bounded along one axis must also be at most that many cells
+    deep along the other axis, measured over the cells whose bounded gap is at most 2.5Δ wide
+    (so that a corridor of slightly varying width counts as one long run): a door gap is as deep as its wall,
+    a corridor is long and its cells are dropped, so doors opening onto it stay separate.
+    """
+    w = 2 * int(delta_cells)
+    out = []
+    for axis in (0, 1):
+        gap = _gap_along(free, occupied, min_width_cells, w, axis)
+        if max_depth_cells is not None:
+            loose = _gap_along(free, occupied, 1, w + max(2, int(delta_cells) // 2), axis)
+            gap &= _short_runs(loose, max_depth_cells, 1 - axis)
+        out.append(gap)
+    return out[0], out[1]
+
+
+@numba.njit(cache=True)
+def _grid_dbscan_kernel(cells, offsets, min_samples, shape0, shape1):  # pragma: no cover - compiled
+    n = cells.shape[0]
+    index = -np.ones((shape0, shape1), dtype=np.int64)
+    for p in range(n):
+        index[cells[p, 0], cells[p, 1]] = p
+    m = offsets.shape[0]
+    core = np.zeros(n, dtype=np.bool_)
+    for p in range(n):
+        cnt = 0
+        for o in range(m):
+            i = cells[p, 0] + offsets[o, 0]
+            j = cells[p, 1] + offsets[o, 1]
+            if 0 <= i < shape0 and 0 <= j < shape1 and index[i, j] >= 0:
+                cnt += 1
+        core[p] = cnt >= min_samples
+    labels = -np.ones(n, dtype=np.int64)
+    stack = np.empty(n, dtype=np.int64)
+    n_clusters = 0
+    for p in range(n):
+        if labels[p] >= 0 or not core[p]:
+            continue
+        labels[p] = n_clusters
+        top = 0
+        stack[top] = p
+        top += 1
+        while top > 0:
+            top -= 1
+            q = stack[top]
+            for o in range(m):
+                i = cells[q, 0] + offsets[o, 0]
+                j = cells[q, 1] + offsets[o, 1]
+                if 0 <= i < shape0 and 0 <= j < shape1:
+                    r = index[i, j]
+                    if r >= 0 and labels[r] < 0:
+                        labels[r] = n_clusters
+                        if core[r]:
+                            stack[top] = r
+                            top += 1
+        n_clusters += 1
+    return labels
+
+
+def grid_dbscan(cells: np.ndarray, eps_cells: float, min_samples: int) -> np.ndarray:
+    """DBSCAN labels (N,) int64 of distinct integer cells (N, 2); -1 is noise."""
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    if len(cells) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo = cells.min(axis=0)
+    local = np.ascontiguousarray(cells - lo)
+    hi = local.max(axis=0) + 1
+    return _grid_dbscan_kernel(local, disc_offsets(eps_cells), int(min_samples), int(hi[0]), int(hi[1]))
+
+
+def group_labels(labels: np.ndarray) -> list[np.ndarray]:
+    """Indices of each label 0..L-1 (noise -1 left out)."""
+    if len(labels) == 0 or labels.max() < 0:
+        return []
+    order = np.argsort(labels, kind="stable")
+    sorted_labels = labels[order]
+    starts = np.searchsorted(sorted_labels, np.arange(sorted_labels.max() + 1))
+    ends = np.append(starts[1:], len(sorted_labels))
+    return [order[s:e] for s, e in zip(starts, ends) if e > s and sorted_labels[s] >= 0]
+
+
+def doorway_score(size_cells: int, max_size_cells: int, span_m: float, explored_fraction: float,
+                  distance_to_visited_m: float, span_weight: float, unexplored_weight: float) -> float:
+    """size/max_size + span_weight·span + unexplored_weight·(1 - explored fraction of the 7x7
+    patch) + log(1 + distance to the nearest visited place), the reference priority."""
+    return (size_cells / max(1, max_size_cells) + span_weight * span_m
+            + unexplored_weight * (1.0 - explored_fraction) + math.log1p(distance_to_visited_m))
+
+
+def patch_fraction(mask: np.ndarray, cell: tuple[int, int], half: int = 3) -> float:
+    """Fraction of True cells in the (2·half+1)² patch around ``cell`` (clipped at the border)."""
+    i, j = cell
+    patch = mask[max(0, i - half):i + half + 1, max(0, j - half):j + half + 1]
+    return float(patch.mean()) if patch.size else 0.0

@@ -1,0 +1,313 @@
+"""The mapping facade the agent uses: integrate frames, update 2D maps, doorways, frontiers, paths.
+
+Typical step::
+
+    mapper.integrate(obs.depth, obs.K, obs.T_world_camera)
+    maps = mapper.update((pose.x, pose.y))
+    goals = mapper.doorways() or mapper.frontiers()
+    path = mapper.plan((pose.x, pose.y), goals[0].center_xy)
+    x, y, yaw = mapper.step_toward(path)
+
+World frame z-up, metres; 2D cell [i, j] covers origin + [i, i+1) x [j, j+1) * voxel_size_m
+(i along x, j along y).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fasteqa.errors import SceneError
+from fasteqa.mapping.config import MappingConfig
+from fasteqa.mapping.doorways import doorway_score, grid_dbscan, group_labels, oriented_candidates, patch_fraction
+from fasteqa.mapping.free_space import GridMaps, grow_box, nearest_true, union_box
+from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters, frontier_score, split_cluster
+from fasteqa.mapping.paths import astar, simplify, walk
+from fasteqa.mapping.tsdf import TSDFVolume
+
+
+@dataclass(frozen=True, eq=False)
+class Maps2D:
+    """The 2D maps at agent height, (X, Y) bool arrays; cell [i, j] covers
+    origin + [i, i+1) x [j, j+1) * voxel_size_m. occupied: observed obstacle; free: observed free
+    floor; explored: seen by the "explored" part of the camera; reachable: the traversable island
+    around the agent; safe: reachable cells at least the agent radius from any non-free cell."""
+
+    occupied: np.ndarray
+    free: np.ndarray
+    explored: np.ndarray
+    reachable: np.ndarray
+    safe: np.ndarray
+    origin: tuple[float, float]
+    voxel_size_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class Frontier:
+    """A doorway or frontier cluster: centre in world metres (snapped to a reachable cell), kind
+    "doorway" or "frontier", size in cells, priority score (higher first), cells (K, 2) int."""
+
+    center_xy: tuple[float, float]
+    kind: str
+    size_cells: int
+    score: float
+    cells: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Path:
+    """waypoints_xy: (N, 2) world metres from the start to the goal; length_m along them."""
+
+    waypoints_xy: np.ndarray
+    length_m: float
+
+
+class Mapper:
+    """TSDF mapping, 2D maps, doorway and frontier queues and path planning over ``bounds``
+    ((3, 2) metres, z from the floor). Arrays in, arrays out: no simulator, no perception."""
+
+    def __init__(self, bounds: np.ndarray, config: MappingConfig | None = None):
+        self.config = config if config is not None else MappingConfig()
+        self.volume = TSDFVolume(bounds, self.config)
+        self.grid = GridMaps(self.volume, self.config)
+        self.origin = (float(self.volume.origin[0]), float(self.volume.origin[1]))
+        self._dirty: tuple[int, int, int, int] | None = None
+        self._maps: Maps2D | None = None
+        self._agent_cell: tuple[int, int] | None = None
+        self._visited: list[tuple[float, float]] = []  # mark_visited points: their clusters are done
+        self._trail: list[tuple[float, float]] = []  # agent positions, for the "far from visited" term
+        self._doorways: list[Frontier] | None = None
+        self._frontiers: list[Frontier] | None = None
+
+    # ------------------------------------------------------------------ frames and cells
+    def to_cell(self, xy: tuple[float, float]) -> tuple[int, int]:
+        v = self.config.voxel_size_m
+        return int(math.floor((xy[0] - self.origin[0]) / v)), int(math.floor((xy[1] - self.origin[1]) / v))
+
+    def to_world(self, ij: tuple[int, int]) -> tuple[float, float]:
+        v = self.config.voxel_size_m
+        return self.origin[0] + (ij[0] + 0.5) * v, self.origin[1] + (ij[1] + 0.5) * v
+
+    def _inside(self, ij: tuple[int, int]) -> bool:
+        return 0 <= ij[0] < self.grid.shape[0] and 0 <= ij[1] < self.grid.shape[1]
+
+    # ------------------------------------------------------------------ mapping
+    def integrate(self, depth: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray) -> None:
+        """Fuse a depth frame ((H, W) z-depth metres; 0/NaN/inf/too far ignored). SceneError when
+        the camera lies outside the bounds."""
+        box = self.volume.integrate(depth, K, T_world_camera)
+        if box is not None:
+            self._dirty = union_box(self._dirty, (int(box[0]), int(box[1]), int(box[2]), int(box[3])))
+
+    def update(self, agent_xy: tuple[float, float]) -> Maps2D:
+        """Recompute the 2D maps around the agent at ``agent_xy`` (cheap: incremental)."""
+        cell = self.to_cell(agent_xy)
+        if not self._inside(cell):
+            b = self.volume.bounds
+            raise SceneError(f"agent position ({agent_xy[0]:.3f}, {agent_xy[1]:.3f}) m is outside the mapping "
+                             f"bounds x [{b[0, 0]:.2f}, {b[0, 1]:.2f}], y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
+        if self._agent_cell is None:
+            self._dirty = union_box(self._dirty, self.grid.set_init_disc(cell))
+        if self._dirty is not None:
+            self.grid.refresh(self._dirty)
+            self._dirty = None
+        self._agent_cell = cell
+        if not self._trail or math.dist(self._trail[-1], agent_xy) >= self.config.visited_radius_m / 2:
+            self._trail.append((float(agent_xy[0]), float(agent_xy[1])))
+        search = int(math.ceil(self.config.snap_radius_m / self.config.voxel_size_m))
+        reachable = self.grid.reachable(cell, search)
+        self._maps = Maps2D(
+            occupied=self.grid.occupied.copy(),
+            free=self.grid.free.copy(),
+            explored=self.volume.explored.copy(),
+            reachable=reachable,
+            safe=reachable & self.grid.clear,
+            origin=self.origin,
+            voxel_size_m=self.config.voxel_size_m,
+        )
+        self._doorways = None
+        self._frontiers = None
+        return self._maps
+
+    @property
+    def maps(self) -> Maps2D:
+        """The latest 2D maps (call ``update`` first)."""
+        if self._maps is None:
+            raise SceneError("Mapper.update(agent_xy) has not been called yet")
+        return self._maps
+
+    # ------------------------------------------------------------------ goals
+    def mark_visited(self, xy: tuple[float, float]) -> None:
+        """Doorways and frontiers within ``visited_radius_m`` of ``xy`` are done."""
+        self._visited.append((float(xy[0]), float(xy[1])))
+        self._doorways = None
+        self._frontiers = None
+
+    def _is_visited(self, xy: tuple[float, float]) -> bool:
+        r = self.config.visited_radius_m
+        return any(math.dist(xy, p) < r for p in self._visited)
+
+    def _distance_to_places(self, xy: tuple[float, float]) -> float:
+        places = self._visited + self._trail
+        return min((math.dist(xy, p) for p in places), default=0.0)
+
+    def _window(self, margin: int) -> tuple[int, int, int, int] | None:
+        box = self.grid.observed_box
+        return None if box is None else grow_box(box, margin, self.grid.shape)
+
+    def _snap_cell(self, cell: tuple[int, int]) -> tuple[int, int] | None:
+        m = self.maps
+        r = int(math.ceil(self.config.snap_radius_m / self.config.voxel_size_m))
+        return nearest_true(m.safe, cell, r) or nearest_true(m.reachable, cell, r)
+
+    def doorways(self) -> list[Frontier]:
+        """Unvisited doorway clusters, best first (the priority queue of global exploration)."""
+        if self._doorways is None:
+            self._doorways = self._compute_doorways()
+        return list(self._doorways)
+
+    def _compute_doorways(self) -> list[Frontier]:
+        cfg, m = self.config, self.maps
+        delta = int(round(cfg.doorway_delta_m / cfg.voxel_size_m))
+        win = self._window(delta + 1)
+        if win is None:
+            return []
+        i0, i1, j0, j1 = win
+        depth = int(round(cfg.doorway_max_depth_m / cfg.voxel_size_m))
+        min_width = max(1, int(round(cfg.doorway_min_width_m / cfg.voxel_size_m)))
+        reach = m.reachable[i0:i1, j0:j1]
+        # Gaps bounded along x and along y are clustered apart: a door in a corridor's side wall
+        # and the corridor itself touch but are different openings.
+        groups = []
+        for cand in oriented_candidates(m.occupied[i0:i1, j0:j1], m.free[i0:i1, j0:j1], delta, depth, min_width):
+            cells = np.argwhere(cand & reach)
+            labels = grid_dbscan(cells, cfg.dbscan_eps_voxels, cfg.dbscan_min_samples)
+            groups += [cells[g] for g in group_labels(labels) if len(g) >= cfg.min_doorway_cluster_cells]
+        if not groups:
+            return []
+        max_size = max(len(g) for g in groups)
+        out: list[Frontier] = []
+        for g in sorted(groups, key=len, reverse=True):
+            c = g + np.array([i0, j0])
+            centre = self._cluster_centre(c)
+            if centre is None or not self._has_lintel(c):
+                continue
+            xy = self.to_world(centre)
+            # A cell can be a gap along both axes: keep one cluster per opening.
+            if self._is_visited(xy) or any(math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out):
+                continue
+            span_m = float((c.max(axis=0) - c.min(axis=0) + 1).max()) * cfg.voxel_size_m
+            score = doorway_score(len(c), max_size, span_m, patch_fraction(m.explored, centre),
+                                  self._distance_to_places(xy), cfg.span_weight, cfg.unexplored_weight)
+            out.append(Frontier(xy, "doorway", len(c), score, c))
+        out.sort(key=lambda f: -f.score)
+        return out
+
+    def _has_lintel(self, cells: np.ndarray) -> bool:
+        """False when the lintel band above the cluster is observed and holds no surface."""
+        band = self.config.lintel_band_m
+        if band is None:
+            return True
+        vol = self.volume
+        k0, k1 = vol.height_to_index(band[0]), vol.height_to_index(band[1]) + 1
+        w = vol.weight[cells[:, 0], cells[:, 1], k0:k1]
+        t = vol.tsdf[cells[:, 0], cells[:, 1], k0:k1]
+        seen = (w > 0).any(axis=1)
+        if not seen.any():
+            return True
+        solid = ((w > 0) & (t < 0)).any(axis=1)
+        return bool(solid[seen].mean() >= 0.2)
+
+    def _cluster_centre(self, cells: np.ndarray) -> tuple[int, int] | None:
+        """The safe (else reachable) cell nearest to the cluster cell closest to the cluster's mean
+        (a ring-shaped cluster's mean may lie far from all its cells); None when none is near."""
+        mean = cells.mean(axis=0)
+        k = int(np.argmin(((cells - mean) ** 2).sum(axis=1)))
+        return self._snap_cell((int(cells[k, 0]), int(cells[k, 1])))
+
+    def frontiers(self) -> list[Frontier]:
+        """Unvisited frontier clusters (explored reachable cells next to unexplored), best first."""
+        if self._frontiers is None:
+            self._frontiers = self._compute_frontiers()
+        return list(self._frontiers)
+
+    def _compute_frontiers(self) -> list[Frontier]:
+        cfg, m = self.config, self.maps
+        win = self._window(1)
+        if win is None:
+            return []
+        i0, i1, j0, j1 = win
+        mask = frontier_cells(m.reachable[i0:i1, j0:j1], m.explored[i0:i1, j0:j1])
+        clusters = [c + np.array([i0, j0]) for c in frontier_clusters(mask)]
+        clusters = [part for c in clusters if len(c) >= cfg.min_frontier_cluster_cells
+                    for part in split_cluster(c, self._agent_cell, cfg.frontier_max_cluster_cells)]
+        agent = self.to_world(self._agent_cell)
+        items = []
+        for c in clusters:
+            centre = self._cluster_centre(c)
+            if centre is None:
+                continue
+            xy = self.to_world(centre)
+            if not self._is_visited(xy):
+                items.append((c, xy, math.dist(xy, agent)))
+        if not items:
+            return []
+        max_size = max(len(c) for c, _, _ in items)
+        max_dist = max(d for _, _, d in items)
+        out = [Frontier(xy, "frontier", len(c), frontier_score(len(c), max_size, d, max_dist,
+                                                             cfg.frontier_distance_weight), c)
+               for c, xy, d in items]
+        out.sort(key=lambda f: -f.score)
+        return out
+
+    # ------------------------------------------------------------------ paths
+    def snap_to_reachable(self, xy: tuple[float, float]) -> tuple[float, float] | None:
+        """Centre of the safe (else reachable) cell nearest to ``xy`` within ``snap_radius_m``."""
+        cell = self._snap_cell(self.to_cell(xy))
+        return None if cell is None else self.to_world(cell)
+
+    def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> Path | None:
+        """Shortest 8-connected path on the reachable cells (safe ones preferred) from the start to
+        the reachable cell nearest the goal; None when there is none."""
+        m, cfg = self.maps, self.config
+        start = self._snap_cell(self.to_cell(start_xy))
+        goal = self._snap_cell(self.to_cell(goal_xy))
+        if start is None or goal is None:
+            return None
+        margin = int(math.ceil(cfg.plan_window_margin_m / cfg.voxel_size_m))
+        box = grow_box((min(start[0], goal[0]), max(start[0], goal[0]) + 1,
+                        min(start[1], goal[1]), max(start[1], goal[1]) + 1), margin, self.grid.shape)
+        cells = self._plan_in(box, start, goal)
+        full = self._window(1)
+        if len(cells) == 0 and full is not None and full != box:
+            cells = self._plan_in(union_box(full, box), start, goal)
+        if len(cells) == 0:
+            return None
+        pts = np.array([self.to_world((int(i), int(j))) for i, j in cells], dtype=np.float64)
+        pts = np.vstack([np.asarray(start_xy, dtype=np.float64)[None], pts[1:]] if len(pts) > 1
+                        else [np.asarray(start_xy, dtype=np.float64)[None], pts])
+        length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
+        return Path(pts, length)
+
+    def _plan_in(self, box, start, goal) -> np.ndarray:
+        i0, i1, j0, j1 = box
+        m = self.maps
+        passable = m.reachable[i0:i1, j0:j1]
+        safe = m.safe[i0:i1, j0:j1]
+        cells = astar(passable, safe, self.config.unsafe_cost, (start[0] - i0, start[1] - j0),
+                      (goal[0] - i0, goal[1] - j0))
+        if len(cells) == 0:
+            return cells
+        return simplify(cells, passable, safe) + np.array([i0, j0])
+
+    def step_toward(self, path: Path, max_step_m: float | None = None,
+                    face_xy: tuple[float, float] | None = None) -> tuple[float, float, float]:
+        """(x, y, yaw_rad): at most ``max_step_m`` (config.max_step_m) along the straight first leg
+        of ``path``; yaw is the direction of motion, or faces ``face_xy`` when given."""
+        step = self.config.max_step_m if max_step_m is None else float(max_step_m)
+        x, y, yaw = walk(path.waypoints_xy, step)
+        if face_xy is not None and math.dist((x, y), face_xy) > 1e-6:
+            yaw = math.atan2(face_xy[1] - y, face_xy[0] - x)
+        return x, y, yaw

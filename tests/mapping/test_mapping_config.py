@@ -1,0 +1,34 @@
+"""MappingConfig validation."""
+
+from __future__ import annotations
+
+import pytest
+
+from fasteqa.errors import ConfigError
+from fasteqa.mapping import MappingConfig
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"voxel_size_m": -0.1}, "voxel_size_m must be > 0, got -0.1"),
+        ({"truncation_voxels": 0}, "truncation_voxels"),
+        ({"explored_rows_fraction": 1.5}, "explored_rows_fraction"),
+        ({"free_height_m": 0.1}, "floor_clearance_m < free_height_m"),
+        ({"doorway_delta_m": 0.05}, "doorway_delta_m"),
+        ({"dbscan_min_samples": 0}, "dbscan_min_samples"),
+        ({"min_doorway_cluster_cells": 2.5}, "min_doorway_cluster_cells"),
+        ({"max_step_m": 0.0}, "max_step_m"),
+        ({"unsafe_cost": 0.5}, "unsafe_cost"),
+    ],
+)
+def test_bad_values_are_rejected(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        MappingConfig(**kwargs)
+
+
+def test_defaults_follow_the_reference_code():
+    cfg = MappingConfig()
+    assert (cfg.voxel_size_m, cfg.truncation_voxels, cfg.free_height_m) == (0.1, 5, 0.4)
+    assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples, cfg.max_step_m) == (5.0, 3, 3.0)
+    assert cfg.truncation_m == pytest.approx(0.5)
