@@ -108,7 +108,7 @@ def test_grid_dbscan_equals_sklearn():
         assert np.array_equal(ours < 0, theirs < 0)
         core = DBSCAN(eps=eps, min_samples=min_samples).fit(cells).core_sample_indices_
         # Same partition of the core points (label ids may differ).
-        pairs = set(zip(ours[core].tolist(), theirs[core].tolist()))
+        pairs = set(zip(ours[core].tolist(), theirs[core].tolist(), strict=True))
         assert len(pairs) == len(set(ours[core].tolist())) == len(set(theirs[core].tolist()))
     assert grid_dbscan(np.zeros((0, 2)), 5, 3).shape == (0,)
 

@@ -14,7 +14,8 @@ from fasteqa.mapping.synthetic import grid_house
 
 def segment_cells(mapper: Mapper, a, b) -> list[tuple[int, int]]:
     n = int(math.dist(a, b) / (mapper.config.voxel_size_m / 8)) + 2
-    return [mapper.to_cell((a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t)) for t in np.linspace(0, 1, n)]
+    ts = np.linspace(0, 1, n)
+    return [mapper.to_cell((a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t)) for t in ts]
 
 
 def test_path_through_the_door_never_crosses_obstacles(K):
@@ -26,13 +27,13 @@ def test_path_through_the_door_never_crosses_obstacles(K):
     assert path is not None
     wp = path.waypoints_xy
     assert wp.shape[1] == 2 and np.allclose(wp[0], (2.0, 2.0)) and math.dist(wp[-1], (6.0, 2.0)) < 0.2
-    for a, b in zip(wp[:-1], wp[1:]):
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
         for c in segment_cells(mapper, a, b):
             assert maps.reachable[c] and not maps.occupied[c]
     assert path.length_m >= math.dist(wp[0], wp[-1]) - 1e-9
     assert abs(path.length_m - np.sum(np.hypot(*np.diff(wp, axis=0).T))) < 1e-9
     # It crosses the wall x = door_x inside the door gap.
-    crossings = [a + (b - a) * (door_x - a[0]) / (b[0] - a[0]) for a, b in zip(wp[:-1], wp[1:])
+    crossings = [a + (b - a) * (door_x - a[0]) / (b[0] - a[0]) for a, b in zip(wp[:-1], wp[1:], strict=True)
                  if (a[0] - door_x) * (b[0] - door_x) <= 0 and a[0] != b[0]]
     assert len(crossings) == 1 and abs(crossings[0][1] - door_y) < 0.45
     # Steps are straight, at most max_step_m long, and stay on reachable cells.
@@ -75,7 +76,7 @@ def test_astar_on_a_hand_made_grid():
     assert steps.max() <= 1
     assert (cells[:, 1] >= 18).any()  # went through the opening
     wp = simplify(cells, passable, safe)
-    for a, b in zip(wp[:-1], wp[1:]):
+    for a, b in zip(wp[:-1], wp[1:], strict=True):
         assert line_clear(passable, a, b)
     # No way through: empty.
     blocked = passable.copy()

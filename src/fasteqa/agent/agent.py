@@ -167,12 +167,10 @@ class Agent:
                 break
             with timer("render"):
                 if action.kind == "move":
-                    res = sim.move_to(*action.goal_xy, yaw_rad=action.yaw_rad, max_step_m=cfg.max_step_m)
-                    path_length += res.distance_m
+                    moved, blocked = follow(sim, action.legs_xy, cfg.max_step_m)
+                    path_length += moved
                     goal = action.frontier_xy
-                    if goal is not None and (
-                        res.distance_m < 0.1 or math.dist((res.pose.x, res.pose.y), goal) < 1.0
-                    ):
+                    if goal is not None and (blocked or math.dist((sim.pose.x, sim.pose.y), goal) < 1.0):
                         mapper.mark_visited(goal)  # reached, or blocked: do not head there again
                     obs = sim.observe()
                 else:
@@ -208,6 +206,18 @@ class Agent:
         if observer is not None:
             observer.on_end(result)
         return result
+
+
+def follow(sim: Simulator, legs_xy: np.ndarray, max_step_m: float) -> tuple[float, bool]:
+    """Walk the legs of a planned move in straight lines; stop at the first collision.
+    Returns the distance walked and whether the move was blocked with little progress."""
+    moved = 0.0
+    for x, y in legs_xy:
+        res = sim.move_to(float(x), float(y), max_step_m=max(max_step_m - moved, 0.0))
+        moved += res.distance_m
+        if res.collided:
+            return moved, moved < 0.1
+    return moved, False
 
 
 def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:

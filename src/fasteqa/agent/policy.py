@@ -19,19 +19,22 @@ import numpy as np
 from scipy import ndimage
 
 from fasteqa.agent.config import AgentConfig
-from fasteqa.mapping import Frontier, Mapper
+from fasteqa.mapping import Frontier, Mapper, Path
 from fasteqa.perception.base import RoomDetection, RoomHeatmap
 from fasteqa.types import Observation, ParsedQuestion, Pose, Question
 
 
 @dataclass(frozen=True)
 class Action:
-    """What to do next. kind: "move" (to goal_xy), "turn" (by turn_rad) or "done"."""
+    """What to do next. kind: "move" (along legs_xy), "turn" (by turn_rad) or "done".
+
+    A move follows ``legs_xy`` ((N, 2) world metres, the planned path cut to at most one step's
+    length) leg by leg; ``goal_xy`` is where it ends."""
 
     kind: str
     step_type: str
     goal_xy: tuple[float, float] | None = None
-    yaw_rad: float | None = None
+    legs_xy: np.ndarray | None = None
     turn_rad: float = 0.0
     ask_stop: bool = False
     note: str = ""
@@ -48,6 +51,26 @@ class StepContext:
     mapper: Mapper
     parsed: ParsedQuestion
     rooms_seen: Sequence[RoomDetection]
+
+
+def move_along(path: Path, max_step_m: float, step_type: str, **kwargs) -> Action:
+    """A move along ``path`` for at most ``max_step_m`` metres (several straight legs)."""
+    legs = cut_path(path.waypoints_xy, max_step_m)
+    return Action("move", step_type, (float(legs[-1, 0]), float(legs[-1, 1])), legs_xy=legs, **kwargs)
+
+
+def cut_path(waypoints_xy: np.ndarray, max_length_m: float) -> np.ndarray:
+    """The waypoints after the start, up to ``max_length_m`` of path length ((M, 2), M >= 1)."""
+    p = np.asarray(waypoints_xy, dtype=np.float64)
+    out, left = [], max_length_m
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        seg = float(np.hypot(*(b - a)))
+        if seg >= left:
+            out.append(a + (b - a) * (left / seg) if seg > 0 else b)
+            break
+        out.append(b)
+        left -= seg
+    return np.array(out if out else [p[-1]], dtype=np.float64)
 
 
 # ----------------------------------------------------------------------------- global strategies
@@ -91,12 +114,10 @@ def global_step(mapper: Mapper, strategy: FrontierStrategy, pose: Pose, max_step
         if path is None:
             mapper.mark_visited(frontier.center_xy)
             continue
-        x, y, yaw = mapper.step_toward(path, max_step_m)
-        return Action(
-            "move",
+        return move_along(
+            path,
+            max_step_m,
             "global" if frontier.kind == "doorway" else "frontier",
-            (x, y),
-            yaw,
             note=f"{frontier.kind} at ({frontier.center_xy[0]:.1f}, {frontier.center_xy[1]:.1f})",
             frontier_xy=frontier.center_xy,
         )
@@ -211,9 +232,11 @@ class LocalRelevance:
             if path is None or path.length_m < 0.3:
                 continue
             self._approaches.append((room, goal))
-            x, y, yaw = ctx.mapper.step_toward(path, cfg.max_step_m)
-            return Action(
-                "move", "local", (x, y), yaw, note=f"toward the {room} at ({goal[0]:.1f}, {goal[1]:.1f})"
+            return move_along(
+                path,
+                cfg.max_step_m,
+                "local",
+                note=f"toward the {room} at ({goal[0]:.1f}, {goal[1]:.1f})",
             )
         return None
 
@@ -296,8 +319,7 @@ class RandomPolicy:
             i, j = cells[int(self.rng.integers(len(cells)))]
             path = ctx.mapper.plan((ctx.pose.x, ctx.pose.y), ctx.mapper.to_world((int(i), int(j))))
             if path is not None and path.length_m > 0.3:
-                x, y, yaw = ctx.mapper.step_toward(path, self.config.max_step_m)
-                return Action("move", "random", (x, y), yaw)
+                return move_along(path, self.config.max_step_m, "random")
         return Action("turn", "random", turn_rad=math.pi / 2)
 
 

@@ -30,8 +30,8 @@ def load_frames(frames_npz: str) -> dict[str, np.ndarray]:
         with np.load(frames_npz, allow_pickle=False) as data:
             missing = [k for k in REQUIRED_KEYS if k not in data.files]
             if missing:
-                raise DataFormatError(f"missing key(s) {', '.join(missing)} (need {', '.join(REQUIRED_KEYS)})",
-                                      path=frames_npz)
+                need = ", ".join(REQUIRED_KEYS)
+                raise DataFormatError(f"missing key(s) {', '.join(missing)} (need {need})", path=frames_npz)
             arrays = {k: np.asarray(data[k]) for k in REQUIRED_KEYS}
     except (OSError, ValueError, zipfile.BadZipFile) as e:
         if isinstance(e, DataFormatError):
@@ -91,7 +91,7 @@ def run_mapping_benchmark(frames_npz: str, voxel_size_m: float, out_json: str) -
     mapper = Mapper(frames["bounds"], config)
     K = frames["K"].astype(np.float64)
     integrate_ms, steps = [], []
-    for depth, T in zip(frames["depth"], frames["T_world_camera"]):
+    for depth, T in zip(frames["depth"], frames["T_world_camera"], strict=True):
         t0 = time.perf_counter()
         mapper.integrate(depth, K, T)
         integrate_ms.append(1e3 * (time.perf_counter() - t0))

@@ -86,7 +86,8 @@ class MappingConfig:
     def __post_init__(self) -> None:
         check_positive("mapping.voxel_size_m", self.voxel_size_m)
         if int(self.truncation_voxels) != self.truncation_voxels or self.truncation_voxels < 1:
-            raise ConfigError(f"mapping.truncation_voxels must be an integer >= 1, got {self.truncation_voxels!r}")
+            raise ConfigError(
+                f"mapping.truncation_voxels must be an integer >= 1, got {self.truncation_voxels!r}")
         check_positive("mapping.integrate_max_depth_m", self.integrate_max_depth_m)
         check_positive("mapping.explored_max_depth_m", self.explored_max_depth_m)
         check_range("mapping.explored_rows_fraction", self.explored_rows_fraction, 0.0, 1.0)
@@ -105,14 +106,16 @@ class MappingConfig:
         check_positive("mapping.doorway_delta_m", self.doorway_delta_m)
         if self.doorway_delta_m < self.voxel_size_m:
             raise ConfigError(
-                f"mapping.doorway_delta_m must be >= voxel_size_m ({self.voxel_size_m}), got {self.doorway_delta_m!r}"
+                f"mapping.doorway_delta_m must be >= voxel_size_m ({self.voxel_size_m}), "
+                f"got {self.doorway_delta_m!r}"
             )
         check_positive("mapping.doorway_max_depth_m", self.doorway_max_depth_m)
         check_range("mapping.doorway_min_width_m", self.doorway_min_width_m, 0.0, 2 * self.doorway_delta_m)
         if self.lintel_band_m is not None:
             lo, hi = self.lintel_band_m
             if not 0 < lo < hi:
-                raise ConfigError(f"mapping.lintel_band_m must be (min, max) with 0 < min < max, got {self.lintel_band_m!r}")
+                raise ConfigError("mapping.lintel_band_m must be (min, max) with 0 < min < max, "
+                                  f"got {self.lintel_band_m!r}")
         check_positive("mapping.dbscan_eps_voxels", self.dbscan_eps_voxels)
         if self.dbscan_eps_voxels > 50:
             raise ConfigError(f"mapping.dbscan_eps_voxels must be <= 50, got {self.dbscan_eps_voxels!r}")

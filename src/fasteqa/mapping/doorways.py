@@ -37,15 +37,14 @@ def _runs(mask: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     return prev, nxt
 
 
-def _gap_along(free: np.ndarray, occupied: np.ndarray, min_width: int, max_width: int, axis: int) -> np.ndarray:
-    """Free cells of runs along ``axis`` that are bounded by occupied cells at both ends and hold
-    ``min_width`` to ``max_width`` cells."""
+def _bounded_width(free: np.ndarray, occupied: np.ndarray, axis: int) -> np.ndarray:
+    """Width (cells) of the free run along ``axis`` holding each free cell when occupied cells
+    bound it at both ends; 0 elsewhere (non-free cells, runs ending in unknown or the edge)."""
     n = free.shape[axis]
     prev, nxt = _runs(free, axis)
     prev_occ = np.take_along_axis(occupied, np.clip(prev, 0, n - 1), axis=axis) & (prev >= 0)
     next_occ = np.take_along_axis(occupied, np.clip(nxt, 0, n - 1), axis=axis) & (nxt < n)
-    width = nxt - prev - 1
-    return free & prev_occ & next_occ & (width <= max_width) & (width >= min_width)
+    return np.where(free & prev_occ & next_occ, nxt - prev - 1, 0)
 
 
 def _short_runs(mask: np.ndarray, max_length: int, axis: int) -> np.ndarray:
@@ -64,9 +63,10 @@ def doorway_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int,
 def oriented_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int,
                         max_depth_cells: int | None = None,
                         min_width_cells: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """(gap_x, gap_y): (X, Y) bool narrow-opening candidates bounded along x and along y: free cells with an occupied cell within Δ on both
-    sides along x or along y, extended to the whole free gap between those occupied cells (a
-    free run bounded by occupied cells at both ends, ``min_width_cells`` to 2Δ cells long).
+    """(gap_x, gap_y): (X, Y) bool narrow-opening candidates bounded along x and along y: free
+    cells with an occupied cell within Δ on both sides along that axis, extended to the whole
+    free gap between those occupied cells (a free run bounded by occupied cells at both ends,
+    ``min_width_cells`` to 2Δ cells long).
 
     With ``max_depth_cells``, a gap bounded along one axis must also be at most that many cells
     deep along the other axis, measured over the cells whose bounded gap is at most 2.5Δ wide
@@ -76,9 +76,10 @@ def oriented_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int
     w = 2 * int(delta_cells)
     out = []
     for axis in (0, 1):
-        gap = _gap_along(free, occupied, min_width_cells, w, axis)
+        width = _bounded_width(free, occupied, axis)
+        gap = (width >= max(1, min_width_cells)) & (width <= w)
         if max_depth_cells is not None:
-            loose = _gap_along(free, occupied, 1, w + max(2, int(delta_cells) // 2), axis)
+            loose = (width >= 1) & (width <= w + max(2, int(delta_cells) // 2))
             gap &= _short_runs(loose, max_depth_cells, 1 - axis)
         out.append(gap)
     return out[0], out[1]
@@ -146,7 +147,7 @@ def group_labels(labels: np.ndarray) -> list[np.ndarray]:
     sorted_labels = labels[order]
     starts = np.searchsorted(sorted_labels, np.arange(sorted_labels.max() + 1))
     ends = np.append(starts[1:], len(sorted_labels))
-    return [order[s:e] for s, e in zip(starts, ends) if e > s and sorted_labels[s] >= 0]
+    return [order[s:e] for s, e in zip(starts, ends, strict=True) if e > s and sorted_labels[s] >= 0]
 
 
 def doorway_score(size_cells: int, max_size_cells: int, span_m: float, explored_fraction: float,

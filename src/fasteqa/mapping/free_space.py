@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from fasteqa.mapping.config import MappingConfig
-from fasteqa.mapping.tsdf import TSDFVolume
+from fasteqa.mapping.tsdf import TSDFVolume, dynamic_chunks
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -66,7 +66,10 @@ def disc_structure(radius_cells: float) -> np.ndarray:
     return s
 
 
-def grow_box(box: tuple[int, int, int, int], margin: int, shape: tuple[int, int]) -> tuple[int, int, int, int]:
+Box = tuple[int, int, int, int]
+
+
+def grow_box(box: Box, margin: int, shape: tuple[int, int]) -> Box:
     """(i0, i1, j0, j1) grown by ``margin`` cells and clipped to ``shape``."""
     i0, i1, j0, j1 = box
     return max(0, i0 - margin), min(shape[0], i1 + margin), max(0, j0 - margin), min(shape[1], j1 + margin)
@@ -96,7 +99,9 @@ class GridMaps:
         self._k_ground_end = volume.height_to_index(config.floor_clearance_m)
         self._k_obst_end = volume.height_to_index(config.obstacle_max_height_m) + 1
         self._k_free = volume.height_to_index(config.free_height_m)
-        self._radius_cells = config.agent_radius_m / config.voxel_size_m
+        # Centre-to-centre radius: a safe cell's centre is >= agent_radius_m from the near edge of
+        # every non-free cell (which lies half a cell closer than that cell's centre).
+        self._radius_cells = config.agent_radius_m / config.voxel_size_m + 0.5
         self._erosion = disc_structure(self._radius_cells)
 
     @property
@@ -120,8 +125,9 @@ class GridMaps:
         i0, i1, j0, j1 = box
         if i1 <= i0 or j1 <= j0:
             return
-        _columns_kernel(self.volume.tsdf, self.volume.weight, np.array(box, dtype=np.int64),
-                        self._k_ground_end, self._k_obst_end, self._k_free, self.occupied, self.free)
+        with dynamic_chunks():
+            _columns_kernel(self.volume.tsdf, self.volume.weight, np.array(box, dtype=np.int64),
+                            self._k_ground_end, self._k_obst_end, self._k_free, self.occupied, self.free)
         self.observed_box = union_box(self.observed_box, box)
         r = int(np.ceil(self._radius_cells))
         outer = grow_box(box, 2 * r, self.shape)

@@ -21,7 +21,13 @@ import numpy as np
 
 from fasteqa.errors import SceneError
 from fasteqa.mapping.config import MappingConfig
-from fasteqa.mapping.doorways import doorway_score, grid_dbscan, group_labels, oriented_candidates, patch_fraction
+from fasteqa.mapping.doorways import (
+    doorway_score,
+    grid_dbscan,
+    group_labels,
+    oriented_candidates,
+    patch_fraction,
+)
 from fasteqa.mapping.free_space import GridMaps, grow_box, nearest_true, union_box
 from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters, frontier_score, split_cluster
 from fasteqa.mapping.paths import astar, simplify, walk
@@ -106,8 +112,9 @@ class Mapper:
         cell = self.to_cell(agent_xy)
         if not self._inside(cell):
             b = self.volume.bounds
-            raise SceneError(f"agent position ({agent_xy[0]:.3f}, {agent_xy[1]:.3f}) m is outside the mapping "
-                             f"bounds x [{b[0, 0]:.2f}, {b[0, 1]:.2f}], y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
+            raise SceneError(f"agent position ({agent_xy[0]:.3f}, {agent_xy[1]:.3f}) m is outside the "
+                             f"mapping bounds x [{b[0, 0]:.2f}, {b[0, 1]:.2f}], "
+                             f"y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
         if self._agent_cell is None:
             self._dirty = union_box(self._dirty, self.grid.set_init_disc(cell))
         if self._dirty is not None:
@@ -181,7 +188,8 @@ class Mapper:
         # Gaps bounded along x and along y are clustered apart: a door in a corridor's side wall
         # and the corridor itself touch but are different openings.
         groups = []
-        for cand in oriented_candidates(m.occupied[i0:i1, j0:j1], m.free[i0:i1, j0:j1], delta, depth, min_width):
+        occ, free = m.occupied[i0:i1, j0:j1], m.free[i0:i1, j0:j1]
+        for cand in oriented_candidates(occ, free, delta, depth, min_width):
             cells = np.argwhere(cand & reach)
             labels = grid_dbscan(cells, cfg.dbscan_eps_voxels, cfg.dbscan_min_samples)
             groups += [cells[g] for g in group_labels(labels) if len(g) >= cfg.min_doorway_cluster_cells]
@@ -196,7 +204,8 @@ class Mapper:
                 continue
             xy = self.to_world(centre)
             # A cell can be a gap along both axes: keep one cluster per opening.
-            if self._is_visited(xy) or any(math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out):
+            duplicate = any(math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out)
+            if duplicate or self._is_visited(xy):
                 continue
             span_m = float((c.max(axis=0) - c.min(axis=0) + 1).max()) * cfg.voxel_size_m
             score = doorway_score(len(c), max_size, span_m, patch_fraction(m.explored, centre),
@@ -221,10 +230,17 @@ class Mapper:
         return bool(solid[seen].mean() >= 0.2)
 
     def _cluster_centre(self, cells: np.ndarray) -> tuple[int, int] | None:
-        """The safe (else reachable) cell nearest to the cluster cell closest to the cluster's mean
-        (a ring-shaped cluster's mean may lie far from all its cells); None when none is near."""
-        mean = cells.mean(axis=0)
-        k = int(np.argmin(((cells - mean) ** 2).sum(axis=1)))
+        """The cluster cell nearest to the cluster's mean among its safe cells, else among its
+        reachable cells, else the reachable cell nearest to that (None when none is near). A
+        ring-shaped cluster's mean may lie far from all its cells; the centre never does."""
+        m = self.maps
+        d2 = ((cells - cells.mean(axis=0)) ** 2).sum(axis=1)
+        for mask in (m.safe, m.reachable):
+            ok = mask[cells[:, 0], cells[:, 1]]
+            if ok.any():
+                k = int(np.flatnonzero(ok)[np.argmin(d2[ok])])
+                return int(cells[k, 0]), int(cells[k, 1])
+        k = int(np.argmin(d2))
         return self._snap_cell((int(cells[k, 0]), int(cells[k, 1])))
 
     def frontiers(self) -> list[Frontier]:
@@ -271,7 +287,7 @@ class Mapper:
     def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> Path | None:
         """Shortest 8-connected path on the reachable cells (safe ones preferred) from the start to
         the reachable cell nearest the goal; None when there is none."""
-        m, cfg = self.maps, self.config
+        cfg = self.config
         start = self._snap_cell(self.to_cell(start_xy))
         goal = self._snap_cell(self.to_cell(goal_xy))
         if start is None or goal is None:

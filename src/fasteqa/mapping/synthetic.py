@@ -16,6 +16,7 @@ import numba
 import numpy as np
 
 from fasteqa.errors import ConfigError
+from fasteqa.mapping.tsdf import dynamic_chunks
 
 
 @numba.njit(parallel=True, cache=True)
@@ -96,9 +97,10 @@ class BoxScene:
         T = np.asarray(T_world_camera, dtype=np.float64)
         K = np.asarray(K, dtype=np.float64)
         intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
-        return _raycast_kernel(np.ascontiguousarray(self.boxes, dtype=np.float64), T[:3, 3].copy(),
-                               np.ascontiguousarray(T[:3, :3]), intr, int(height_px), int(width_px),
-                               float(max_depth_m))
+        with dynamic_chunks(8):
+            return _raycast_kernel(np.ascontiguousarray(self.boxes, dtype=np.float64), T[:3, 3].copy(),
+                                   np.ascontiguousarray(T[:3, :3]), intr, int(height_px), int(width_px),
+                                   float(max_depth_m))
 
 
 def _wall_with_doors(x0, y0, x1, y1, thickness, height, doors):
@@ -180,7 +182,8 @@ def grid_house(rooms_x: int, rooms_y: int, room_size_m: float = 5.0, door_width_
     for b in boxes:
         if b[4] == 0.0 and b[5] < 1.5 and len(door_arr):
             bcx, bcy = (b[0] + b[1]) / 2, (b[2] + b[3]) / 2
-            if np.min(np.hypot(door_arr[:, 0] - bcx, door_arr[:, 1] - bcy)) < 1.2 + max(b[1] - b[0], b[3] - b[2]) / 2:
+            reach = 1.2 + max(b[1] - b[0], b[3] - b[2]) / 2
+            if np.min(np.hypot(door_arr[:, 0] - bcx, door_arr[:, 1] - bcy)) < reach:
                 continue
         keep.append(b)
     bounds = np.array([[-0.1, sx + 0.1], [-0.1, sy + 0.1], [0.0, wall_height_m]])
@@ -192,7 +195,8 @@ def corridor_house(length_m: float = 8.0, width_m: float = 1.2, wall_height_m: f
     t = 0.15
     boxes = [(-0.5, length_m + 0.5, -1.0, width_m + 1.0, -0.3, 0.0),
              (-0.5, length_m + 0.5, -1.0, width_m + 1.0, wall_height_m, wall_height_m + 0.2),
-             (0.0, length_m, -t, 0.0, 0.0, wall_height_m), (0.0, length_m, width_m, width_m + t, 0.0, wall_height_m),
+             (0.0, length_m, -t, 0.0, 0.0, wall_height_m),
+             (0.0, length_m, width_m, width_m + t, 0.0, wall_height_m),
              (-t, 0.0, -t, width_m + t, 0.0, wall_height_m),
              (length_m, length_m + t, -t, width_m + t, 0.0, wall_height_m)]
     bounds = np.array([[-0.3, length_m + 0.3], [-0.3, width_m + 0.3], [0.0, wall_height_m]])

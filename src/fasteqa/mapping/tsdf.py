@@ -15,6 +15,8 @@ tsdf 1. ``explored`` is an (X, Y) bool column flag (the research code's 3D flag 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import numba
 import numpy as np
@@ -38,7 +40,8 @@ def _clip_interval(lo, hi, a, b):  # pragma: no cover - compiled
 @numba.njit(parallel=True, cache=True)
 def _integrate_kernel(tsdf, weight, explored, origin, voxel, box, depth, intr, R_cam_world, t_cam_world,
                       trunc_m, max_depth_m, far_m, explore_rule, obs_weight):  # pragma: no cover - compiled
-    """Update the voxels of ``box`` = (i0, i1, j0, j1, k0, k1); returns the number updated.
+    """Update the voxels of ``box`` = (i0, i1, j0, j1, k0, k1); returns the number of voxels
+    updated in each column of the box, (ni * nj,) int64 in row-major (i, j) order.
 
     intr = (fx, fy, cx, cy); explore_rule = (first_row, first_col, end_col, max_depth_m). Per
     column, the z range whose voxels can project into the image closer than ``far_m`` is solved
@@ -112,7 +115,7 @@ def _integrate_kernel(tsdf, weight, explored, origin, voxel, box, depth, intr, R
         if col_explored:
             explored[i, j] = True
         counts[c] = n
-    return counts.sum()
+    return counts
 
 
 @numba.njit(cache=True)
@@ -125,6 +128,18 @@ def _max_valid_depth(depth, max_depth_m):  # pragma: no cover - compiled
             if d > 0.0 and d <= max_depth_m and d > best:
                 best = d
     return best
+
+
+@contextmanager
+def dynamic_chunks(chunk: int = 512) -> Iterator[None]:
+    """Run numba parallel loops in chunks of ``chunk`` iterations handed out dynamically, so a
+    thread that the OS preempts (a busy machine) does not hold up the whole loop."""
+    old = numba.get_parallel_chunksize()
+    numba.set_parallel_chunksize(chunk)
+    try:
+        yield
+    finally:
+        numba.set_parallel_chunksize(old)
 
 
 def explore_rule(config: MappingConfig, height_px: int, width_px: int) -> np.ndarray:
@@ -140,7 +155,8 @@ def world_to_camera(T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return R_cw, -R_cw @ T_world_camera[:3, 3]
 
 
-def check_frame(depth: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def check_frame(depth: np.ndarray, K: np.ndarray,
+                T_world_camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Validate and normalise one frame: depth (H, W) float32, K (3, 3) and T (4, 4) float64."""
     depth = np.asarray(depth)
     K = np.asarray(K, dtype=np.float64)
@@ -168,7 +184,8 @@ class TSDFVolume:
     def __init__(self, bounds: np.ndarray, config: MappingConfig):
         b = np.asarray(bounds, dtype=np.float64)
         if b.shape != (3, 2) or not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
-            raise ConfigError(f"bounds must be a finite (3, 2) array [[min, max], ...] with min < max, got {b.tolist()}")
+            raise ConfigError(
+                f"bounds must be a finite (3, 2) array [[min, max], ...] with min < max, got {b.tolist()}")
         self.config = config
         self.bounds = b
         v = config.voxel_size_m
@@ -223,8 +240,8 @@ class TSDFVolume:
     def integrate(self, depth: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray,
                   obs_weight: float = 1.0) -> np.ndarray | None:
         """Fuse one depth frame. Depth is z-depth in metres; 0, NaN, inf and values beyond
-        ``integrate_max_depth_m`` are ignored. Returns the voxel box that was visited (None if
-        the frame had no valid depth)."""
+        ``integrate_max_depth_m`` are ignored. Returns the voxel box (i0, i1, j0, j1, k0, k1)
+        holding every column that was updated (None if nothing was)."""
         depth, K, T = check_frame(depth, K, T_world_camera)
         self.check_camera(T)
         cfg = self.config
@@ -239,7 +256,13 @@ class TSDFVolume:
         R_cw, t_cw = world_to_camera(T)
         intr = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]], dtype=np.float64)
         rule = explore_rule(cfg, depth.shape[0], depth.shape[1])
-        _integrate_kernel(self.tsdf, self.weight, self.explored, self.origin, self.voxel_size_m, box, depth,
-                          intr, R_cw, t_cw, cfg.truncation_m, cfg.integrate_max_depth_m, far_m, rule,
-                          float(obs_weight))
-        return box
+        with dynamic_chunks():
+            counts = _integrate_kernel(self.tsdf, self.weight, self.explored, self.origin, self.voxel_size_m,
+                                       box, depth, intr, R_cw, t_cw, cfg.truncation_m,
+                                       cfg.integrate_max_depth_m, far_m, rule, float(obs_weight))
+        touched = counts.reshape(box[1] - box[0], box[3] - box[2]) > 0
+        rows, cols = np.flatnonzero(touched.any(axis=1)), np.flatnonzero(touched.any(axis=0))
+        if len(rows) == 0:
+            return None
+        return np.array([box[0] + rows[0], box[0] + rows[-1] + 1, box[2] + cols[0], box[2] + cols[-1] + 1,
+                         box[4], box[5]], dtype=np.int64)

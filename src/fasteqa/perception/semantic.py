@@ -10,8 +10,9 @@ and looks the ids up in the object and room tables of the scene it was bound to
   category matches the target (synonyms and broader/narrower categories, see
   ``Lexicon.category_matches``; when the scene labels the target's own category, that label
   only), and for a room-qualified target only objects in a room of that name or type. A room as
-  target ("what is in the den?") scores half its own share and half the objects in it. When the target's room (its qualifier, or the room its category implies) is in
-  view it adds ``w · (1 - exp(-r / r0))`` of the remaining headroom: ``s + (1 - s) · s_room``.
+  target ("what is in the den?") scores half its own share and half the objects in it. When the
+  target's room (its qualifier, or the room its category implies) is in view it adds
+  ``s_room = w · (1 - exp(-r / r0))`` of the remaining headroom: ``s + (1 - s) · s_room``.
   Both terms are already probabilities in [0, 1], so they mix with p("yes") without rescaling;
 - question relevance p("yes"): the geometric mean of the target scores of the question's targets,
   so that it is high only when every target is visible and big enough;

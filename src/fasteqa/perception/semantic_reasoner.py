@@ -151,8 +151,13 @@ class SemanticReasoner:
 
     def _reasoning(self, ev: Evidence, parsed: ParsedQuestion, verdict: Verdict) -> str:
         relevant: list[Sighting] = []
+        lex = self.backend.parser.lexicon
         for t in parsed.targets:
-            relevant += [s for s in ev.of(t) if s not in relevant]
+            if lex.canonical_object(t.name) is None and lex.room_type(t.name) is not None:  # a room
+                found = [s for s in ev.sightings.values() if ev.scene.room_matches(t.name, s.info.room_id)]
+            else:
+                found = ev.of(t)
+            relevant += [s for s in found if s not in relevant]
         others = [s for s in ev.sightings.values() if s not in relevant]
         shown = relevant[:8] + sorted(others, key=lambda s: -s.best_fraction)[: max(0, 8 - len(relevant))]
         lines = [f"Checked {len(ev.views)} distinct views; {len(ev.sightings)} objects seen."]

@@ -1,0 +1,315 @@
+"""The ``fasteqa`` command line (DESIGN §4.2). ``fasteqa COMMAND --help`` shows examples.
+
+Errors the user can fix are printed as one line, ``fasteqa: error: <message>``, with exit code 2;
+Ctrl-C exits with 130. Progress goes to stderr (``--quiet`` silences it); results go to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from fasteqa.errors import ConfigError, FastEQAError
+
+EXAMPLES = {
+    "demo": """examples:
+  fasteqa demo                       # one procedural house, a few questions, report in runs/demo
+  fasteqa demo --seed 3 --out runs/demo3 --questions 3""",
+    "run": """examples:
+  fasteqa run --scene procedural:7 --question "Where is the sofa?" \
+      --choices "kitchen|living room|bedroom|bathroom"
+  fasteqa run --scene procedural:7 --question "What colour is the bed?" --preset fbe --out runs/one""",
+    "parse": """examples:
+  fasteqa parse "Is the lamp in the master bedroom on?"
+  fasteqa parse --benchmark bench.jsonl --json
+  fasteqa parse "How many chairs are in the kitchen?" --parser openai --set perception.openai.model=gpt-4o""",
+    "bench generate": """examples:
+  fasteqa bench generate --houses 50 --seed 0 --out bench.jsonl
+  fasteqa bench generate --houses 2 --seed 100 --per-house 5 --out tiny.jsonl""",
+    "bench info": """examples:
+  fasteqa bench info bench.jsonl
+  fasteqa bench info hm-eqa:questions.csv --json""",
+    "bench mapping": """examples:
+  fasteqa bench mapping --frames frames.npz --out mapping.json
+  fasteqa bench mapping --frames frames.npz --voxel 0.05 --out mapping_5cm.json""",
+    "eval": """examples:
+  fasteqa eval --benchmark bench.jsonl --out runs/fast-eqa
+  fasteqa eval --benchmark bench.jsonl --out runs/fbe --preset fbe --workers 2 --trials 3
+  fasteqa eval --benchmark bench.jsonl --out runs/k5 --set agent.memory.k=5 --limit 20
+  fasteqa eval --benchmark hm-eqa:questions.csv --out runs/hm --perception openai --executor ray
+  fasteqa eval --benchmark bench.jsonl --out runs/shard0 --shard 0/4   # one of four machines
+Rerunning the same command resumes: finished episodes are skipped.""",
+    "report": """examples:
+  fasteqa report runs/fast-eqa                 # rewrite summary.json and report.html
+  fasteqa report runs/fast-eqa --episodes      # also redraw every episode report""",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``fasteqa: error: ...``) and examples in --help."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"fasteqa: error: {message} (see: {self.prog} --help)\n")
+        raise SystemExit(2)
+
+
+def _sub(subs: Any, name: str, help_text: str, key: str | None = None) -> argparse.ArgumentParser:
+    return subs.add_parser(
+        name,
+        help=help_text,
+        description=help_text,
+        epilog=EXAMPLES.get(key or name),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("configuration (preset, then --config, then the flags, then --set)")
+    g.add_argument(
+        "--preset",
+        default="fast-eqa",
+        help="named preset: fast-eqa, fbe, random, blind, "
+        "no-doorways, no-clip, no-vlm, no-cot, k1..k6 (default: fast-eqa)",
+    )
+    g.add_argument(
+        "--config",
+        metavar="FILE.json",
+        help="config overrides as nested JSON (a run's config.json works too)",
+    )
+    g.add_argument("--policy", choices=("fast-eqa", "fbe", "random", "blind"), help="exploration policy")
+    g.add_argument(
+        "--perception",
+        metavar="BACKEND",
+        help="serve every role this backend can serve with it "
+        "(semantic, openai, hf; the others keep their backend)",
+    )
+    g.add_argument("--seed", type=int, help="agent seed")
+    g.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one value, e.g. agent.memory.k=5 (VALUE is JSON or a string); repeatable",
+    )
+
+
+def _common(p: argparse.ArgumentParser, dry_run: bool = True) -> None:
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress output (CI, scripts)")
+    if dry_run:
+        p.add_argument(
+            "--dry-run",
+            action="store_true",
+            help="print the resolved configuration and the plan, run nothing",
+        )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from fasteqa import __version__
+
+    parser = _Parser(
+        prog="fasteqa",
+        description="FAST-EQA embodied question answering: explore a house, "
+        "answer a question, evaluate on benchmarks.",
+        epilog="run 'fasteqa COMMAND --help' for the options and examples of a command",
+    )
+    parser.add_argument("--version", action="version", version=f"fasteqa {__version__}")
+    subs = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    subs.required = True
+
+    p = _sub(subs, "demo", "one procedural house, a handful of questions, FAST-EQA with the semantic backend")
+    p.add_argument("--out", default="runs/demo", help="run directory (default: runs/demo)")
+    p.add_argument("--seed", type=int, default=0, help="house seed (default: 0)")
+    p.add_argument(
+        "--questions", type=int, default=5, help="number of questions, one per category (default: 5)"
+    )
+    _common(p)
+
+    p = _sub(subs, "run", "answer one question in one scene")
+    p.add_argument("--scene", required=True, help="scene id, e.g. procedural:7")
+    p.add_argument("--question", required=True, help="the question text")
+    p.add_argument("--choices", help='multiple-choice options separated by "|" (letters A, B, ... in order)')
+    p.add_argument("--answer", help="the right answer (a letter, or text for open questions), to score it")
+    p.add_argument(
+        "--start", metavar="X,Y[,YAW]", help="start pose in metres and radians (default: the scene's)"
+    )
+    p.add_argument("--out", help="run directory (default: runs/run-<time>)")
+    _config_args(p)
+    _common(p)
+
+    p = _sub(subs, "parse", "show what the question parser extracts (targets, rooms, question type)")
+    p.add_argument("text", nargs="?", help="a question")
+    p.add_argument("--benchmark", metavar="SPEC", help="parse every question of a benchmark instead")
+    p.add_argument(
+        "--parser", default="lexical", help="parser backend: lexical, semantic, openai, hf (default: lexical)"
+    )
+    p.add_argument("--json", action="store_true", help="one JSON line per question")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="perception config override, e.g. perception.openai.model=gpt-4o",
+    )
+
+    bench = _sub(subs, "bench", "benchmark tools: generate, info, mapping")
+    bsubs = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", parser_class=_Parser)
+    bsubs.required = True
+    p = _sub(
+        bsubs, "generate", "generate a procedural benchmark (questions with ground truth)", "bench generate"
+    )
+    p.add_argument("--houses", type=int, required=True, help="number of houses")
+    p.add_argument("--seed", type=int, required=True, help="seed of the first house (then S+1, S+2, ...)")
+    p.add_argument("--per-house", type=int, default=10, help="questions per house (default: 10)")
+    p.add_argument("--out", required=True, metavar="FILE.jsonl", help="output file")
+    _common(p)
+    p = _sub(bsubs, "info", "size, categories and scenes of a benchmark", "bench info")
+    p.add_argument(
+        "spec",
+        help="benchmark spec: FILE.jsonl, hm-eqa:CSV, mt-hm3d:CSV, express:JSON, a-eqa:JSON, open-eqa:JSON",
+    )
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p = _sub(bsubs, "mapping", "mapping benchmark over recorded depth frames", "bench mapping")
+    p.add_argument(
+        "--frames", required=True, metavar="FILE.npz", help="npz with depth, K, T_world_camera, bounds"
+    )
+    p.add_argument("--voxel", type=float, default=0.1, help="voxel size in metres (default: 0.1)")
+    p.add_argument("--out", required=True, metavar="FILE.json", help="output JSON (maps go to FILE.npz)")
+    _common(p, dry_run=False)
+
+    p = _sub(subs, "eval", "evaluate on a benchmark into a resumable run directory")
+    p.add_argument(
+        "--benchmark",
+        required=True,
+        metavar="SPEC",
+        help="FILE.jsonl, hm-eqa:CSV, mt-hm3d:CSV, express:JSON, a-eqa:JSON or open-eqa:JSON",
+    )
+    p.add_argument("--out", required=True, metavar="DIR", help="run directory")
+    p.add_argument("--limit", type=int, help="only the first N questions")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default: 1)")
+    p.add_argument("--trials", type=int, default=1, help="trials per question, seeds seed+t (default: 1)")
+    p.add_argument("--shard", default="0/1", metavar="I/N", help="run questions I, I+N, ... (default: 0/1)")
+    p.add_argument(
+        "--executor", choices=("local", "ray"), default="local", help="local processes or Ray tasks"
+    )
+    p.add_argument("--ray-address", help="Ray cluster address (default: RAY_ADDRESS or a local instance)")
+    p.add_argument("--resume", action="store_true", help="require an existing run in DIR")
+    p.add_argument("--force", action="store_true", help="start over when DIR holds a run with another config")
+    p.add_argument("--no-record", action="store_true", help="do not record episodes (no per-episode reports)")
+    _config_args(p)
+    _common(p)
+
+    p = _sub(subs, "report", "(re)build summary.json and report.html of a run directory")
+    p.add_argument("dir", help="run directory")
+    p.add_argument("--episodes", action="store_true", help="also redraw every episode report")
+    _common(p, dry_run=False)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``fasteqa``; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        from fasteqa.runner import commands
+
+        handler = getattr(commands, "cmd_" + args.command.replace("-", "_"))
+        return int(handler(args) or 0)
+    except FastEQAError as e:
+        sys.stderr.write(f"fasteqa: error: {_one_line(e)}\n")
+        return 2
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        sys.stderr.write(f"fasteqa: error: {e.strerror or e}: {e.filename}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("\nfasteqa: interrupted\n")
+        return 130
+
+
+def _one_line(e: BaseException) -> str:
+    return " ".join(str(e).split()) or type(e).__name__
+
+
+# ----------------------------------------------------------------------------- shared helpers
+
+
+def parse_value(text: str) -> Any:
+    """A --set value: JSON when it parses (5, 0.7, true, null, [..]), else the string itself."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["agent.memory.k=5"]`` -> ``{"agent.memory.k": 5}``; ConfigError naming a bad item."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def resolve_config(args: argparse.Namespace) -> Any:
+    """The FastEQAConfig of a command: preset, then --config, then the flags, then --set."""
+    from fasteqa.config import FastEQAConfig, get_preset
+
+    config = get_preset(args.preset)
+    if getattr(args, "config", None):
+        path = Path(args.config)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as e:
+            raise ConfigError(f"{path}: not valid JSON ({e})") from e
+        if isinstance(data, dict) and isinstance(data.get("config"), dict) and "benchmark" in data:
+            data = data["config"]  # a run directory's config.json
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a JSON object")
+        config = FastEQAConfig.from_dict(_deep_merge(config.to_dict(), data))
+    flags: dict[str, Any] = {}
+    if getattr(args, "policy", None):
+        flags["policy"] = args.policy
+    if getattr(args, "seed", None) is not None and hasattr(args, "preset"):
+        flags["seed"] = args.seed
+    if getattr(args, "perception", None):
+        flags.update(perception_overrides(args.perception))
+    flags.update(parse_overrides(getattr(args, "overrides", [])))
+    return config.with_overrides(flags) if flags else config
+
+
+def perception_overrides(backend: str) -> dict[str, str]:
+    """``perception.<role>`` = backend for every role ``backend`` can serve."""
+    from fasteqa.config import check_choice
+    from fasteqa.perception.config import BACKEND_ROLES
+
+    check_choice("perception backend", backend, tuple(BACKEND_ROLES))
+    return {f"perception.{role}": backend for role in BACKEND_ROLES[backend]}
+
+
+def progress_for(args: argparse.Namespace, total: int, label: str, **kw: Any):
+    from fasteqa.progress import Progress
+
+    return Progress(total, label=label, quiet=bool(getattr(args, "quiet", False)), **kw)
+
+
+def timestamp() -> str:
+    return time.strftime("%Y%m%d-%H%M%S")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -1,0 +1,291 @@
+"""The crash-safe evaluation runner behind ``fasteqa eval`` (DESIGN §4.4, issue 6).
+
+``run_evaluation`` loads a benchmark, works out which (question, trial) episodes are still missing
+from the run directory, runs them (in this process, a spawn pool, or on Ray), appends one row per
+finished episode to results.jsonl, and writes summary.json and report.html at the end. The same
+call on the same directory resumes: finished episodes are skipped, a torn last line is dropped,
+and a different configuration is refused unless ``force``.
+
+Worker-side code (building the simulator, perception and agent, running one episode and turning
+its ``EpisodeResult`` into a row) lives in ``fasteqa.runner.episode``; this module only plans and
+collects.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fasteqa import __version__
+from fasteqa.config import FastEQAConfig, check_choice
+from fasteqa.errors import ConfigError
+from fasteqa.progress import Progress
+from fasteqa.runner import rundir
+from fasteqa.runner.episode import (
+    DEFAULT_COMPONENTS,
+    EpisodeTask,
+    error_row,
+    release_cached,
+    run_episode,
+    trial_seed,
+)
+from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
+from fasteqa.types import Question
+
+JUDGE_CACHE = "judge_cache.jsonl"
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    """How to run an evaluation (none of these change the results, so none is part of the run's
+    identity: a rerun may use other workers, limits, shards or more trials)."""
+
+    limit: int | None = None
+    """Only the first N questions of the benchmark (before sharding)."""
+    trials: int = 1
+    """Episodes per question; trial t runs with seed config.seed + t (paper: 3 trials)."""
+    shard: tuple[int, int] = (0, 1)
+    """(i, n): run only questions i, i+n, i+2n, ... (0-based i), e.g. one shard per machine."""
+    workers: int = 1
+    """Local worker processes (1: run in this process)."""
+    executor: str = "local"
+    """"local" (this process or a spawn pool of ``workers``) or "ray" (Ray tasks)."""
+    ray_address: str | None = None
+    """Ray cluster address for executor "ray" (None: RAY_ADDRESS or a local instance)."""
+    resume: bool = False
+    """Require an existing run in the output directory (a rerun resumes either way)."""
+    force: bool = False
+    """Start over when the directory holds a run with another configuration (old results kept
+    as results.<time>.jsonl)."""
+    record: bool = True
+    """Record each episode (maps, views, memory images, step log) and draw its report."""
+    report: bool = True
+    """Write report.html at the end."""
+    components: str = DEFAULT_COMPONENTS
+    """"module:function" returning the ``Components`` that build simulator, perception and agent
+    in a worker (another simulator backend, or a test double)."""
+
+    def __post_init__(self) -> None:
+        if self.limit is not None and (
+            isinstance(self.limit, bool) or not isinstance(self.limit, int) or self.limit < 1
+        ):
+            raise ConfigError(f"limit must be None or an integer >= 1, got {self.limit!r}")
+        if isinstance(self.trials, bool) or not isinstance(self.trials, int) or self.trials < 1:
+            raise ConfigError(f"trials must be an integer >= 1, got {self.trials!r}")
+        i, n = self.shard
+        if not (isinstance(i, int) and isinstance(n, int) and n >= 1 and 0 <= i < n):
+            raise ConfigError(f"shard must be (i, n) with 0 <= i < n, got {self.shard!r}")
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise ConfigError(f"workers must be an integer >= 1, got {self.workers!r}")
+        check_choice("executor", self.executor, EXECUTORS)
+        if ":" not in self.components:
+            raise ConfigError(f"components must be 'module:function', got {self.components!r}")
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"2/4"`` -> (2, 4); ConfigError naming the value otherwise."""
+    try:
+        i, n = (int(p) for p in text.split("/"))
+    except ValueError as e:
+        raise ConfigError(f"shard must look like i/n (e.g. 0/4), got {text!r}") from e
+    if not (n >= 1 and 0 <= i < n):
+        raise ConfigError(f"shard i/n needs 0 <= i < n, got {text!r}")
+    return i, n
+
+
+@dataclass(frozen=True)
+class EvalOutcome:
+    """What a call to ``run_evaluation`` did."""
+
+    out_dir: Path
+    rows: list[dict[str, Any]]
+    """Every row of the run directory (this call's and earlier ones'), sorted by (trial, id)."""
+    summary: dict[str, Any]
+    n_run: int
+    """Episodes run by this call."""
+    n_skipped: int
+    """Episodes skipped because results.jsonl already had them."""
+    wall_time_s: float
+
+
+def select_questions(
+    questions: Sequence[Question], limit: int | None, shard: tuple[int, int]
+) -> list[Question]:
+    """``limit`` first, then every n-th question from i (all trials of a question share a shard)."""
+    qs = list(questions)[:limit] if limit else list(questions)
+    i, n = shard
+    return qs[i::n]
+
+
+def run_config(benchmark: str, config: FastEQAConfig) -> dict[str, Any]:
+    """What config.json holds: the run's identity (benchmark, resolved config) and provenance."""
+    try:
+        from fasteqa.perception.prompts import prompt_hashes
+
+        hashes: dict[str, str] | None = prompt_hashes()
+    except ImportError:
+        hashes = None
+    return {
+        "benchmark": benchmark,
+        "config": config.to_dict(),
+        "fasteqa_version": __version__,
+        "git_sha": rundir.git_sha(),
+        "prompt_hashes": hashes,
+        "created_utc": rundir.utc_now(),
+    }
+
+
+@dataclass(frozen=True)
+class EvalPlan:
+    """What ``run_evaluation`` would do (``fasteqa eval --dry-run``); nothing is written."""
+
+    n_questions: int
+    n_episodes: int
+    n_done: int
+    conflict: str | None
+    """Why the output directory's run would be refused (another configuration), else None."""
+
+
+def plan_evaluation(
+    benchmark: str,
+    out_dir: str | Path,
+    config: FastEQAConfig,
+    options: EvalOptions | None = None,
+    questions: Sequence[Question] | None = None,
+) -> EvalPlan:
+    """Count the episodes a run would do and check the output directory, without writing."""
+    opts = options or EvalOptions()
+    out = Path(out_dir)
+    if questions is None:
+        from fasteqa.bench import load_benchmark
+
+        questions = load_benchmark(benchmark)
+    selected = select_questions(questions, opts.limit, opts.shard)
+    wanted = {(q.question_id, t) for t in range(opts.trials) for q in selected}
+    conflict, done = None, set()
+    cfg_path = out / rundir.CONFIG_JSON
+    if cfg_path.exists():
+        import json
+
+        saved = json.loads(cfg_path.read_text(encoding="utf-8"))
+        mine = run_config(benchmark, config)
+        conflict = rundir.first_difference(
+            {k: saved.get(k) for k in rundir.IDENTITY_KEYS},
+            json.loads(json.dumps({k: mine[k] for k in rundir.IDENTITY_KEYS})),
+        )
+        if conflict is None:
+            done = {rundir.row_key(r) for r in rundir.read_results(out / rundir.RESULTS_JSONL)} & wanted
+    return EvalPlan(len(selected), len(wanted), len(done), conflict)
+
+
+def run_evaluation(
+    benchmark: str,
+    out_dir: str | Path,
+    config: FastEQAConfig,
+    options: EvalOptions | None = None,
+    progress: Progress | None = None,
+    questions: Sequence[Question] | None = None,
+) -> EvalOutcome:
+    """Run (or resume) an evaluation of ``config`` on ``benchmark`` into ``out_dir``.
+
+    benchmark: a spec for ``fasteqa.bench.load_benchmark`` (also recorded in config.json);
+    ``questions`` may be passed to skip loading it. ``progress``: where to report (None: quiet).
+    Raises ``ConfigError`` when ``out_dir`` holds a run with another configuration (see
+    ``EvalOptions.force``); an exception inside an episode only marks that episode's row.
+    """
+    opts = options or EvalOptions()
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    if questions is None:
+        from fasteqa.bench import load_benchmark
+
+        questions = load_benchmark(benchmark)
+    selected = select_questions(questions, opts.limit, opts.shard)
+    done_rows = rundir.prepare(out, run_config(benchmark, config), force=opts.force, must_exist=opts.resume)
+    done = {rundir.row_key(r) for r in done_rows}
+    tasks = [
+        EpisodeTask(
+            question=q,
+            trial=t,
+            seed=trial_seed(config.seed, t),
+            config=config,
+            episode_dir=str(out / rundir.EPISODES_DIR / rundir.episode_dir_name(q.question_id, t))
+            if opts.record
+            else None,
+            components=opts.components,
+            judge_cache=str(out / JUDGE_CACHE),
+        )
+        for t in range(opts.trials)
+        for q in selected
+        if (q.question_id, t) not in done
+    ]
+    prog = progress or Progress(len(tasks), quiet=True)
+    prog.total = len(tasks)
+    if len(tasks) < len(selected) * opts.trials:
+        prog.message(
+            f"resuming {out}: {len(selected) * opts.trials - len(tasks)} episodes already done, "
+            f"{len(tasks)} to run"
+        )
+
+    with rundir.ResultsWriter(out / rundir.RESULTS_JSONL) as writer:
+
+        def on_result(task: EpisodeTask, row: dict) -> None:
+            writer.append(row)
+            prog.episode_done(
+                task.label,
+                row.get("correct"),
+                row.get("error"),
+                detail=f"{row.get('steps')} steps" if not row.get("error") else row["error"][:80],
+            )
+
+        def on_failure(task: EpisodeTask, exc: BaseException) -> None:
+            on_result(task, error_row(task, exc))
+
+        executor = make_executor(opts.executor, opts.workers, opts.ray_address)
+        try:
+            executor.run(tasks, run_episode, on_result, on_failure, on_step=prog.step)
+        finally:
+            prog.close()
+            if isinstance(executor, SerialExecutor):
+                release_cached()
+
+    rows, summary = finalize(out, write_report=opts.report)
+    return EvalOutcome(out, rows, summary, len(tasks), len(done), time.perf_counter() - t0)
+
+
+def load_rows(out_dir: str | Path) -> list[dict[str, Any]]:
+    """The deduplicated rows of a run directory, sorted by (trial, question_id)."""
+    rows = rundir.dedupe(rundir.read_results(Path(out_dir) / rundir.RESULTS_JSONL))
+    return sorted(rows, key=lambda r: (int(r.get("trial", 0)), str(r["question_id"])))
+
+
+def benchmark_kind(rows: Sequence[dict[str, Any]]) -> str:
+    """The benchmark family of a run's rows ("procedural", "hm-eqa", ...; procedural when mixed)."""
+    from fasteqa.bench.metrics import BENCHMARK_KINDS
+
+    kinds = {str(r.get("benchmark") or "procedural") for r in rows}
+    kind = kinds.pop() if len(kinds) == 1 else "procedural"
+    return kind if kind in BENCHMARK_KINDS else "procedural"
+
+
+def summarize_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """summary.json for ``rows`` (``fasteqa.bench.metrics.summarize``)."""
+    from fasteqa.bench.metrics import summarize
+
+    return summarize(list(rows), benchmark_kind(rows))
+
+
+def finalize(out_dir: str | Path, write_report: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """(Re)write summary.json and, with ``write_report``, report.html from results.jsonl."""
+    out = Path(out_dir)
+    rows = load_rows(out)
+    summary = summarize_rows(rows)
+    rundir.write_json_atomic(out / rundir.SUMMARY_JSON, summary)
+    if write_report:
+        from fasteqa.report.run import write_run_report
+
+        write_run_report(out, rows=rows, summary=summary)
+    return rows, summary

@@ -1,0 +1,360 @@
+"""One episode, worker side: build (or reuse) the simulator, perception and agent, run the
+question, and turn the ``EpisodeResult`` into a results.jsonl row (DESIGN §4.4).
+
+A worker process keeps its last simulator (a house and its GL context are costly to build) and
+its perception bundle (models are costly to load) between episodes. Any exception inside an
+episode becomes the row's ``error``; the traceback is saved in the episode folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import math
+import time
+import traceback
+import warnings
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fasteqa.errors import ConfigError
+from fasteqa.types import EpisodeResult, Question
+
+DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
+STAGES = ("render", "mapping", "planning", "perception", "reasoning")
+
+
+@dataclass(frozen=True)
+class Components:
+    """How a worker builds what an episode needs. ``default_components`` is the real thing; other
+    simulator backends or test doubles provide their own through ``EvalOptions.components``."""
+
+    make_simulator: Callable[[str, Any], Any]
+    """(scene_id, FastEQAConfig) -> Simulator."""
+    build_perception: Callable[[Any], Any]
+    """FastEQAConfig -> Perception."""
+    build_agent: Callable[[Any, Any], Any]
+    """(FastEQAConfig, Perception) -> Agent with ``run(sim, question, observer)``."""
+
+
+def default_components() -> Components:
+    """The registered simulators (``fasteqa.sim.make_simulator``), perception and agent."""
+    from fasteqa.agent import build_agent
+    from fasteqa.perception.factory import build_perception
+    from fasteqa.sim import make_simulator
+
+    def sim(scene_id: str, config: Any) -> Any:
+        return make_simulator(scene_id, camera=config.camera, house=config.house)
+
+    return Components(sim, lambda config: build_perception(config.perception), build_agent)
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One (question, trial) episode to run; picklable (sent to worker processes and Ray)."""
+
+    question: Question
+    trial: int
+    seed: int
+    config: Any
+    """The resolved ``FastEQAConfig`` (the trial's seed is applied in the worker)."""
+    episode_dir: str | None
+    """Where to record the episode (None: no recording)."""
+    components: str = DEFAULT_COMPONENTS
+    judge_cache: str | None = None
+    """JSONL cache of open-answer judgments (``fasteqa.bench.judge.JudgeCache``), None: no cache."""
+
+    @property
+    def label(self) -> str:
+        q = self.question.question_id
+        return q if self.trial == 0 else f"{q}#{self.trial}"
+
+
+def trial_seed(base_seed: int, trial: int) -> int:
+    """The agent seed of trial ``trial`` (trial 0 uses the config's own seed)."""
+    return int(base_seed) + int(trial)
+
+
+# ----------------------------------------------------------------------------- worker state
+
+_CACHE: dict[str, Any] = {}
+
+
+def _resolve(spec: str) -> Components:
+    if spec not in _CACHE:
+        module, _, name = spec.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError) as e:
+            raise ConfigError(f"cannot load components {spec!r}: {e}") from e
+        _CACHE[spec] = factory()
+    return _CACHE[spec]
+
+
+def _simulator(comp: Components, scene_id: str, config: Any) -> Any:
+    key = json.dumps(
+        [scene_id, _as_dict(getattr(config, "camera", None)), _as_dict(getattr(config, "house", None))],
+        sort_keys=True,
+        default=str,
+    )
+    cached = _CACHE.get("sim")
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    if cached is not None:
+        _CACHE.pop("sim")
+        try:
+            cached[1].close()
+        except Exception as e:  # noqa: BLE001 - a failed clean-up must not fail the next episode
+            warnings.warn(
+                f"closing the simulator of {cached[0][:60]} failed: {e!r}", RuntimeWarning, stacklevel=2
+            )
+    sim = comp.make_simulator(scene_id, config)
+    _CACHE["sim"] = (key, sim)
+    return sim
+
+
+def release_cached() -> None:
+    """Close the simulator this process keeps between episodes (the in-process executor calls it
+    at the end of a run; pool workers release theirs when they exit)."""
+    cached = _CACHE.pop("sim", None)
+    if cached is not None:
+        try:
+            cached[1].close()
+        except Exception as e:  # noqa: BLE001 - clean-up only
+            warnings.warn(f"closing the simulator failed: {e!r}", RuntimeWarning, stacklevel=2)
+
+
+def _perception(comp: Components, config: Any) -> Any:
+    key = json.dumps(_as_dict(getattr(config, "perception", None)), sort_keys=True, default=str)
+    cached = _CACHE.get("perception")
+    if cached is None or cached[0] != key:
+        _CACHE["perception"] = cached = (key, comp.build_perception(config))
+    return cached[1]
+
+
+def _as_dict(obj: Any) -> Any:
+    return dataclasses.asdict(obj) if dataclasses.is_dataclass(obj) else obj
+
+
+# ----------------------------------------------------------------------------- one episode
+
+
+def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | None = None) -> dict:
+    """Run one episode and return its row; never raises for a failure inside the episode."""
+    t0 = time.perf_counter()
+    recorder = None
+    try:
+        comp = _resolve(task.components)
+        config = dataclasses.replace(task.config, seed=task.seed)
+        sim = _simulator(comp, task.question.scene_id, config)
+        perception = _perception(comp, config)
+        agent = comp.build_agent(config, perception)
+        observers: list[Any] = []
+        if task.episode_dir is not None:
+            from fasteqa.report.recorder import EpisodeRecorder
+
+            recorder = EpisodeRecorder(Path(task.episode_dir), sim.metadata, task.question)
+            observers.append(recorder)
+        if step_sink is not None:
+            budget = max(1, int(math.sqrt(max(sim.navigable_area_m2, 0.0)) * 3))
+            observers.append(_StepReporter(task.label, budget, step_sink))
+        usage_before = _usage(perception)
+        result = agent.run(sim, task.question, _Tee(observers) if observers else None)
+        usage = _usage_delta(_usage(perception), usage_before)
+        row = build_row(task, result, usage, time.perf_counter() - t0)
+        row = judge_row(row, perception, config, task.judge_cache)
+    except Exception as e:  # noqa: BLE001 - an episode's failure is recorded in its row
+        row = error_row(task, e, time.perf_counter() - t0)
+        if task.episode_dir is not None:
+            _save_traceback(Path(task.episode_dir), e)
+        return row
+    if recorder is not None:
+        try:
+            recorder.finish(row)  # drawing happens here, after the episode
+        except Exception as e:  # noqa: BLE001 - a broken report must not lose the result
+            row["report_error"] = f"{type(e).__name__}: {e}"
+    return row
+
+
+class _Tee:
+    def __init__(self, observers: list[Any]):
+        self.observers = observers
+
+    def on_step(self, record, obs, maps, doorways, frontiers) -> None:
+        for o in self.observers:
+            o.on_step(record, obs, maps, doorways, frontiers)
+
+    def on_end(self, result) -> None:
+        for o in self.observers:
+            o.on_end(result)
+
+
+class _StepReporter:
+    """Reports exploration steps (the ones the budget counts) of a running episode."""
+
+    def __init__(self, label: str, budget: int, sink: Callable[[str, int, int], None]):
+        self.label, self.budget, self.sink = label, budget, sink
+        self.steps = 0
+
+    def on_step(self, record, obs, maps, doorways, frontiers) -> None:
+        if record.step_type != "spin" and record.action not in ("stop", "done"):
+            self.steps += 1
+        self.sink(self.label, self.steps, self.budget)
+
+    def on_end(self, result) -> None:
+        pass
+
+
+def _save_traceback(episode_dir: Path, exc: BaseException) -> None:
+    try:
+        episode_dir.mkdir(parents=True, exist_ok=True)
+        (episode_dir / "error.txt").write_text(
+            "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)), encoding="utf-8"
+        )
+    except OSError:
+        pass  # the row still carries the error
+
+
+def _usage(perception: Any) -> dict[str, dict[str, int]]:
+    try:
+        return perception.usage()
+    except AttributeError:
+        return {}
+
+
+def _usage_delta(after: Mapping[str, Mapping[str, int]], before: Mapping[str, Mapping[str, int]]) -> dict:
+    out = {}
+    for role, counts in after.items():
+        prev = before.get(role, {})
+        d = {k: int(v) - int(prev.get(k, 0)) for k, v in counts.items()}
+        if any(d.values()):
+            out[role] = d
+    return out
+
+
+# ----------------------------------------------------------------------------- rows
+
+
+def is_correct(question: Question, prediction: str | None) -> bool | None:
+    """Multiple choice: the predicted letter equals the answer letter; open questions: None."""
+    if not question.is_multiple_choice or question.answer is None:
+        return None
+    if not prediction:
+        return False
+    return prediction.strip().upper()[:1] == question.answer.strip().upper()[:1]
+
+
+def _base_row(task: EpisodeTask) -> dict[str, Any]:
+    q = task.question
+    return {
+        "question_id": q.question_id,
+        "trial": task.trial,
+        "seed": task.seed,
+        "benchmark": q.benchmark,
+        "scene_id": q.scene_id,
+        "question": q.question,
+        "category": q.category,
+        "label": getattr(q, "label", None),
+        "choices": list(q.choices) if q.choices else None,
+        "answer": q.answer,
+        "gt_path_length_m": q.gt_path_length_m,
+        "evidence": list(q.evidence),
+        "episode_dir": None if task.episode_dir is None else f"episodes/{Path(task.episode_dir).name}",
+    }
+
+
+def build_row(
+    task: EpisodeTask, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
+) -> dict[str, Any]:
+    """The results.jsonl row of a finished episode (keys of DESIGN §4.4 plus a few more)."""
+    q = task.question
+    prediction = result.answer.answer
+    # ``steps`` counts the exploration steps the budget limits (the agent's own count): not the
+    # initial spin, not the final stop / done record. ``frames`` counts every record.
+    n_steps = sum(1 for s in result.steps if s.step_type != "spin" and s.action not in ("stop", "done"))
+    stage_totals = Counter()
+    step_calls = Counter()
+    for s in result.steps:
+        stage_totals.update({k: float(v) for k, v in s.timings_s.items()})
+        step_calls.update(s.model_calls)
+    # Seconds summed over the episode's steps, per stage (summary.json divides by the steps).
+    step_time = {"total": sum(stage_totals.values()), **{k: stage_totals.get(k, 0.0) for k in STAGES}}
+    model_calls = {r: int(c.get("calls", 0)) for r, c in usage.items() if c.get("calls")} or dict(step_calls)
+    prompt_t = sum(int(c.get("prompt_tokens", 0)) for c in usage.values())
+    completion_t = sum(int(c.get("completion_tokens", 0)) for c in usage.values())
+    row = _base_row(task)
+    row.update(
+        {
+            "prediction": prediction,
+            "correct": is_correct(q, prediction),
+            "llm_score": None,
+            "steps": n_steps,
+            "max_steps": result.max_steps,
+            "frames": len(result.steps),
+            "first_evidence_step": result.first_evidence_step,
+            "path_length_m": round(float(result.path_length_m), 4),
+            "navigable_area_m2": result.navigable_area_m2,
+            "stopped": result.stopped,
+            "stop_reason": result.stop_reason,
+            "targets": [t.text for t in result.parsed.targets],
+            "rooms": list(result.parsed.rooms),
+            "question_type": result.parsed.question_type,
+            "memory_size": len(result.memory),
+            "step_time_s": {k: round(v, 6) for k, v in step_time.items()},
+            "episode_time_s": round(wall_time_s, 4),
+            "model_calls": model_calls,
+            "tokens": {"prompt": prompt_t, "completion": completion_t, "total": prompt_t + completion_t},
+            "reasoning": (result.answer.reasoning or "")[:4000],
+            "extra_answers": list(q.extra_answers),
+            "error": None,
+        }
+    )
+    return row
+
+
+def judge_row(row: dict[str, Any], perception: Any, config: Any, cache_path: str | None) -> dict[str, Any]:
+    """The row with ``llm_score`` (σ in 1..5) set by the perception bundle's judge when it is an open
+    question (``fasteqa.bench.judge.score_open_answers``: cached, σ = 1 when unanswered)."""
+    judge = getattr(perception, "judge", None)
+    if row.get("choices") or row.get("answer") is None or judge is None:
+        return row
+    from fasteqa.bench.judge import score_open_answers
+
+    name = getattr(getattr(config, "perception", None), "judge", None) or type(judge).__name__
+    return score_open_answers([row], judge, cache_path=cache_path, judge_name=str(name))[0]
+
+
+def error_row(task: EpisodeTask, exc: BaseException, wall_time_s: float = 0.0) -> dict[str, Any]:
+    """The row of an episode that failed: wrong for multiple choice, σ = 1 for open questions."""
+    q = task.question
+    row = _base_row(task)
+    row.update(
+        {
+            "prediction": None,
+            "correct": False if q.is_multiple_choice else None,
+            "llm_score": 1 if not q.is_multiple_choice and q.answer is not None else None,
+            "steps": 0,
+            "max_steps": None,
+            "first_evidence_step": None,
+            "path_length_m": None,
+            "navigable_area_m2": None,
+            "stopped": False,
+            "stop_reason": "error",
+            "targets": list(q.targets),
+            "rooms": list(q.rooms),
+            "question_type": None,
+            "memory_size": 0,
+            "step_time_s": None,
+            "episode_time_s": round(wall_time_s, 4),
+            "model_calls": {},
+            "tokens": {"prompt": 0, "completion": 0, "total": 0},
+            "reasoning": "",
+            "extra_answers": list(q.extra_answers),
+            "error": f"{type(exc).__name__}: {exc}"[:2000],
+        }
+    )
+    return row

@@ -1,0 +1,248 @@
+"""The run directory (DESIGN §4.4): config.json, results.jsonl, summary.json, report.html, episodes/.
+
+``results.jsonl`` is the only record of finished episodes. It is appended one line per episode and
+flushed to disk (``os.fsync``) before the next one is written, so a run killed at any moment loses
+at most the episodes that were still running. A line cut short by a kill during the write is
+dropped (and the file truncated to its last complete line) when the run is resumed.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, TextIO
+
+from fasteqa.errors import ConfigError, DataFormatError
+
+CONFIG_JSON = "config.json"
+RESULTS_JSONL = "results.jsonl"
+SUMMARY_JSON = "summary.json"
+REPORT_HTML = "report.html"
+EPISODES_DIR = "episodes"
+
+# config.json keys that must match for a rerun to resume the same run.
+IDENTITY_KEYS = ("benchmark", "config")
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=2, sort_keys=False, default=_json_default)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_default(obj: Any) -> Any:
+    """numpy scalars and arrays, tuples in dataclasses: make them JSON-able."""
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj)
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def dumps_row(row: Mapping[str, Any]) -> str:
+    """One results.jsonl line (without the newline); NaN/inf are written as null."""
+    return json.dumps(_finite(row), separators=(",", ":"), default=_json_default)
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float) and (obj != obj or obj in (float("inf"), float("-inf"))):
+        return None
+    if isinstance(obj, Mapping):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def read_results(path: Path, repair: bool = False) -> list[dict[str, Any]]:
+    """The rows of a results.jsonl file ([] when it does not exist).
+
+    A last line without its newline is what a kill during the write leaves behind: it is dropped,
+    and with ``repair`` the file is truncated to the last complete line. A complete line that is
+    not a JSON object raises ``DataFormatError`` naming the file and the line.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    rows: list[dict[str, Any]] = []
+    good_end = 0  # byte offset just past the last complete line
+    complete = data.split(b"\n")[:-1]  # the piece after the last newline is dropped
+    for i, raw in enumerate(complete):
+        good_end += len(raw) + 1
+        if not raw.strip():
+            continue
+        try:
+            row = json.loads(raw.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError) as e:
+            raise DataFormatError(f"malformed results row ({e})", str(path), i + 1) from e
+        if not isinstance(row, dict):
+            raise DataFormatError("results row is not a JSON object", str(path), i + 1)
+        rows.append(row)
+    # The piece after the last newline is the torn end of an interrupted write (or nothing). It is
+    # dropped even when it parses, and its episode runs again.
+    if repair and good_end < len(data):
+        with open(path, "r+b") as f:
+            f.truncate(good_end)
+            f.flush()
+            os.fsync(f.fileno())
+    return rows
+
+
+class ResultsWriter:
+    """Appends rows to results.jsonl, each followed by flush + fsync. Only the parent writes."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f: TextIO | None = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        if self._f is None:
+            raise ValueError("ResultsWriter is closed")
+        self._f.write(dumps_row(row) + "\n")
+        self._f.flush()
+        os.fsync(self._f.fileno())
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+
+    def __enter__(self) -> ResultsWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def row_key(row: Mapping[str, Any]) -> tuple[str, int]:
+    """The identity of an episode in a run: (question_id, trial)."""
+    return str(row["question_id"]), int(row.get("trial", 0))
+
+
+def dedupe(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Rows with the first occurrence of each (question_id, trial) kept, in file order."""
+    seen: set[tuple[str, int]] = set()
+    out = []
+    for r in rows:
+        k = row_key(r)
+        if k not in seen:
+            seen.add(k)
+            out.append(dict(r))
+    return out
+
+
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+def episode_dir_name(question_id: str, trial: int) -> str:
+    """A file-system-safe folder name under episodes/ (trial 0 keeps the bare question id)."""
+    name = _UNSAFE.sub("_", str(question_id)).strip("._") or "question"
+    return name if trial == 0 else f"{name}.t{trial}"
+
+
+def git_sha(start: Path | None = None) -> str | None:
+    """The commit of the source tree this package was imported from, or None outside a checkout."""
+    where = Path(start) if start is not None else Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5, check=False
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    sha = out.stdout.strip()
+    return sha if out.returncode == 0 and re.fullmatch(r"[0-9a-f]{40}", sha) else None
+
+
+def utc_now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def first_difference(a: Any, b: Any, prefix: str = "") -> str | None:
+    """A short description of the first place two JSON values differ, None when equal."""
+    if isinstance(a, Mapping) and isinstance(b, Mapping):
+        for k in sorted(set(a) | set(b), key=str):
+            if k not in a or k not in b:
+                return f"{prefix}{k} only in {'the saved run' if k in a else 'this command'}"
+            d = first_difference(a[k], b[k], f"{prefix}{k}.")
+            if d:
+                return d
+        return None
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            d = first_difference(x, y, f"{prefix}{i}.")
+            if d:
+                return d
+        return None
+    if a != b:
+        return f"{prefix.rstrip('.')}: saved {a!r}, now {b!r}"
+    return None
+
+
+def prepare(
+    out_dir: Path, run_config: Mapping[str, Any], force: bool = False, must_exist: bool = False
+) -> list[dict[str, Any]]:
+    """Create or reopen a run directory; return the rows already finished there.
+
+    ``run_config`` is what config.json will hold (it must have the ``IDENTITY_KEYS``). An existing
+    run with a different benchmark or config is refused with ``ConfigError`` unless ``force``,
+    which moves the old results.jsonl aside (results.<time>.jsonl) and starts the run over.
+    ``must_exist`` (``--resume``) refuses a directory that holds no run.
+    """
+    out_dir = Path(out_dir)
+    cfg_path = out_dir / CONFIG_JSON
+    res_path = out_dir / RESULTS_JSONL
+    if must_exist and not cfg_path.exists():
+        raise ConfigError(f"nothing to resume: {out_dir} has no {CONFIG_JSON}")
+    rows: list[dict[str, Any]] = []
+    if cfg_path.exists():
+        try:
+            saved = json.loads(cfg_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise DataFormatError(f"unreadable run config ({e})", str(cfg_path)) from e
+        diff = first_difference(
+            {k: saved.get(k) for k in IDENTITY_KEYS}, {k: _jsonable(run_config.get(k)) for k in IDENTITY_KEYS}
+        )
+        if diff and not force:
+            raise ConfigError(
+                f"{out_dir} holds a run with a different configuration ({diff}); rerun the same "
+                "command to resume it, choose another --out, or pass --force to start over"
+            )
+        if diff and force and res_path.exists():
+            stamp = utc_now().replace(":", "").replace("-", "")
+            res_path.rename(out_dir / f"results.{stamp}.jsonl")
+        if not diff:
+            rows = dedupe(read_results(res_path, repair=True))
+            run_config = {
+                **run_config,
+                "created_utc": saved.get("created_utc", run_config.get("created_utc")),
+            }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(cfg_path, dict(run_config))
+    # Episode folders are built under a temporary name; a killed run leaves its temporaries behind.
+    for stale in (out_dir / EPISODES_DIR).glob(".*.tmp-*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    return rows
+
+
+def _jsonable(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, default=_json_default))

@@ -1,0 +1,297 @@
+"""The ``fasteqa`` command line: help, one-line errors, config resolution, dry runs, and end-to-end
+runs with the real simulator, agent and semantic perception (small camera, short budgets)."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fasteqa.cli import build_parser, main, parse_overrides, resolve_config
+from fasteqa.errors import ConfigError
+from fasteqa.runner import rundir
+
+CHEAP = [
+    "--set",
+    "camera.width=160",
+    "--set",
+    "camera.height=120",
+    "--set",
+    "agent.max_steps=3",
+    "--set",
+    "agent.spin_views=2",
+]
+COMMANDS = [
+    ["demo"],
+    ["run"],
+    ["parse"],
+    ["bench", "generate"],
+    ["bench", "info"],
+    ["bench", "mapping"],
+    ["eval"],
+    ["report"],
+]
+
+
+@pytest.mark.parametrize("command", COMMANDS, ids=" ".join)
+def test_every_command_has_help_with_examples(command, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*command, "--help"])
+    assert e.value.code == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text and f"fasteqa {' '.join(command)}" in text
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "--benchmark", "x.jsonl"], "required: --out"),
+        (["eval", "--benchmark", "missing.jsonl", "--out", "o"], "missing.jsonl"),
+        (
+            ["eval", "--benchmark", "b.jsonl", "--out", "o", "--preset", "nope"],
+            "unknown preset 'nope'; valid: fast-eqa",
+        ),
+        (
+            ["eval", "--benchmark", "b.jsonl", "--out", "o", "--set", "agent.memory.k"],
+            "--set needs KEY=VALUE",
+        ),
+        (
+            ["eval", "--benchmark", "b.jsonl", "--out", "o", "--set", "agent.nope=1"],
+            "unknown config key 'agent.nope'",
+        ),
+        (["eval", "--benchmark", "b.jsonl", "--out", "o", "--shard", "3/2"], "shard"),
+        (["bench", "info", "broken.jsonl"], "broken.jsonl:2:"),
+        (
+            ["run", "--scene", "procedural:1", "--question", "q?", "--choices", "a|b", "--answer", "C"],
+            "--answer",
+        ),
+        (["report", "."], "not a run directory"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    Path("b.jsonl").write_text("")
+    Path("broken.jsonl").write_text(
+        json.dumps(
+            {
+                "question_id": "a",
+                "scene_id": "procedural:1",
+                "question": "q?",
+                "answer": "x",
+                "category": "other",
+            }
+        )
+        + "\n{not json\n"
+    )
+    with pytest.raises(SystemExit) as e:
+        code = main(argv)
+        raise SystemExit(code)
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fasteqa: error: ") and err.count("\n") == 1 and message in err, err
+
+
+def test_keyboard_interrupt_exits_130(monkeypatch, capsys):
+    from fasteqa.runner import commands
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(commands, "cmd_report", interrupted)
+    assert main(["report", "somewhere"]) == 130
+
+
+def test_config_precedence_preset_file_flags_set(tmp_path):
+    cfg = tmp_path / "c.json"
+    cfg.write_text(json.dumps({"agent": {"memory": {"k": 4, "lam": 0.5}}, "seed": 3}))
+    args = build_parser().parse_args(
+        [
+            "eval",
+            "--benchmark",
+            "b",
+            "--out",
+            "o",
+            "--preset",
+            "k6",
+            "--config",
+            str(cfg),
+            "--policy",
+            "fbe",
+            "--seed",
+            "9",
+            "--set",
+            "agent.memory.lam=0.9",
+            "--perception",
+            "lexical",
+        ]
+    )
+    config = resolve_config(args)
+    assert config.agent.memory.k == 4 and config.agent.memory.lam == 0.9  # file over preset, --set over file
+    assert config.policy == "fbe" and config.seed == 9
+    assert config.perception.parser == "lexical" and config.perception.judge == "lexical"
+    assert config.perception.reasoner == "semantic"  # lexical cannot serve it: unchanged
+    assert parse_overrides(["a.b=[1, 2]", "c=true", "d=gpt-4o"]) == {"a.b": [1, 2], "c": True, "d": "gpt-4o"}
+    with pytest.raises(ConfigError, match="perception backend"):
+        resolve_config(
+            build_parser().parse_args(["eval", "--benchmark", "b", "--out", "o", "--perception", "x"])
+        )
+
+
+def test_parse_prints_targets_rooms_and_type(capsys):
+    assert main(["parse", "How many chairs are in the kitchen?", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["question_type"] == "count" and out["rooms"] == ["kitchen"]
+    assert out["targets"][0]["name"] == "chair"
+
+
+def _generate(path: Path, houses: int = 1, per_house: int = 3) -> Path:
+    assert (
+        main(
+            [
+                "bench",
+                "generate",
+                "--houses",
+                str(houses),
+                "--seed",
+                "0",
+                "--per-house",
+                str(per_house),
+                "--out",
+                str(path),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    return path
+
+
+def test_eval_dry_run_then_run_then_report(tmp_path, capsys):
+    bench = _generate(tmp_path / "b.jsonl")
+    out = tmp_path / "run"
+    assert (
+        main(["eval", "--benchmark", str(bench), "--out", str(out), "--dry-run", "--trials", "2", *CHEAP])
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "3 questions, 3 selected, 6 episodes (0 already" in text and not out.exists()
+    assert (
+        main(["eval", "--benchmark", str(bench), "--out", str(out), "--limit", "2", "--quiet", *CHEAP]) == 0
+    )
+    assert "report:" in capsys.readouterr().out
+    rows = rundir.read_results(out / "results.jsonl")
+    assert [r["error"] for r in rows] == [None, None]
+    assert all(r["max_steps"] == 3 and r["steps"] <= 3 and r["frames"] >= 2 for r in rows)
+    assert all((out / r["episode_dir"] / "episode.html").exists() for r in rows)
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["config"]["camera"]["width"] == 160 and cfg["prompt_hashes"]
+    # Another configuration into the same directory is refused; the same one resumes.
+    assert main(["eval", "--benchmark", str(bench), "--out", str(out), "--quiet"]) == 2
+    assert "different configuration (config.agent.max_steps: saved 3, now None" in capsys.readouterr().err
+    assert main(["eval", "--benchmark", str(bench), "--out", str(out), "--dry-run", *CHEAP]) == 0
+    assert "(2 already in" in capsys.readouterr().out
+    (out / "report.html").unlink()
+    assert main(["report", str(out), "--episodes", "--quiet"]) == 0
+    assert (out / "report.html").exists()
+
+
+def test_run_answers_one_question(tmp_path, capsys):
+    out = tmp_path / "one"
+    assert (
+        main(
+            [
+                "run",
+                "--scene",
+                "procedural:2",
+                "--question",
+                "Where is the sofa?",
+                "--choices",
+                "kitchen|living room|bedroom|bathroom",
+                "--answer",
+                "B",
+                "--out",
+                str(out),
+                "--quiet",
+                *CHEAP,
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "answer: " in text and "report: " in text
+    row = rundir.read_results(out / "results.jsonl")[0]
+    assert row["question"] == "Where is the sofa?" and row["correct"] in (True, False)
+
+
+def test_demo_small(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--questions", "2", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("    answer ") == 2 and "success rate" in text
+    assert (out / "report.html").exists() and (out / "benchmark.jsonl").exists()
+    cats = {r["category"] for r in rundir.read_results(out / "results.jsonl")}
+    assert len(cats) == 2  # different categories
+
+
+def _cli(out: Path, bench: Path) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "fasteqa.cli", "eval", "--benchmark", str(bench), "--out", str(out), *CHEAP]
+    return subprocess.Popen(
+        cmd,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+
+
+def test_kill9_real_eval_and_rerun_gives_the_same_summary(tmp_path):
+    """Acceptance (issue 6) with the real CLI, simulator, agent and semantic perception."""
+    bench = _generate(tmp_path / "b.jsonl", houses=1, per_house=4)
+    ref = _cli(tmp_path / "ref", bench)
+    t0 = time.monotonic()
+    assert ref.wait(timeout=240) == 0, ref.stderr.read().decode()
+    duration = time.monotonic() - t0
+    run = tmp_path / "killed"
+    p = _cli(run, bench)
+    time.sleep(random.uniform(0.4, 0.8) * duration)  # somewhere in the middle of the episodes
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    before = len(rundir.read_results(run / "results.jsonl")) if (run / "results.jsonl").exists() else 0
+    final = _cli(run, bench)
+    assert final.wait(timeout=240) == 0, final.stderr.read().decode()
+    rows = rundir.read_results(run / "results.jsonl")
+    keys = [rundir.row_key(r) for r in rows]
+    assert len(keys) == len(set(keys)) == 4, (before, keys)
+    volatile = ("mean_step_time_s", "step_time_breakdown_s")
+    s_ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    s_run = json.loads((run / "summary.json").read_text())
+    assert {k: v for k, v in s_run.items() if k not in volatile} == {
+        k: v for k, v in s_ref.items() if k not in volatile
+    }
+
+
+def test_bench_mapping_writes_json_and_maps(tmp_path, capsys):
+    import numpy as np
+
+    from fasteqa.mapping.synthetic import camera_pose, grid_house, intrinsics
+
+    scene = grid_house(2, 1, room_size_m=4.0, furniture=False)
+    K = intrinsics(80, 60)
+    poses = [camera_pose(2.0, 2.0, yaw) for yaw in np.linspace(0, 2 * np.pi, 4, endpoint=False)]
+    depth = np.stack([scene.render_depth(T, K, 60, 80) for T in poses]).astype(np.float32)
+    np.savez(tmp_path / "frames.npz", depth=depth, K=K, T_world_camera=np.stack(poses), bounds=scene.bounds)
+    out = tmp_path / "m.json"
+    assert (
+        main(["bench", "mapping", "--frames", str(tmp_path / "frames.npz"), "--out", str(out), "--quiet"])
+        == 0
+    )
+    assert "frames 4" in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    assert len(result["integrate_ms"]) == 4 and (tmp_path / "m.npz").exists()
