@@ -92,19 +92,26 @@ def speed_and_accuracy(frames, bounds, voxel: float, n_reference: int) -> dict:
     }
 
 
-def step_cost(frames, bounds) -> dict:
-    """Median per-step cost (integrate + planning step) at 0.1 m."""
-    mapper = Mapper(bounds, MappingConfig())
-    costs, ints, plans = [], [], []
-    for depth, T, xy in frames:
-        t0 = time.perf_counter()
-        mapper.integrate(depth, K, T)
-        t1 = time.perf_counter()
-        step = planning_step(mapper, xy)
-        ints.append(1e3 * (t1 - t0))
-        plans.append(step["plan_ms"])
-        costs.append(ints[-1] + plans[-1])
-    return {"grid": list(mapper.volume.shape), "step_ms": med(costs), "integrate_ms": med(ints), "plan_ms": med(plans)}
+def step_costs(runs: dict[str, tuple[list, np.ndarray]], repeats: int = 3) -> dict[str, dict]:
+    """Median per-step cost (integrate + planning step, 0.1 m) of each named (frames, bounds).
+
+    The houses are processed frame by frame in turn (and the whole run repeated) so that load
+    from other processes on the machine hits them alike."""
+    costs = {name: [] for name in runs}
+    grids = {}
+    for _ in range(repeats):
+        mappers = {name: Mapper(bounds, MappingConfig()) for name, (_, bounds) in runs.items()}
+        n = min(len(frames) for frames, _ in runs.values())
+        for i in range(n):
+            for name, (frames, _) in runs.items():
+                depth, T, xy = frames[i]
+                t0 = time.perf_counter()
+                mappers[name].integrate(depth, K, T)
+                planning_step(mappers[name], xy)
+                costs[name].append(1e3 * (time.perf_counter() - t0))
+        grids = {name: list(m.volume.shape) for name, m in mappers.items()}
+    return {name: {"grid": grids[name], "step_ms": med(c), "step_ms_min": float(min(c))}
+            for name, c in costs.items()}
 
 
 # ----------------------------------------------------------------------------- procedural houses
@@ -185,19 +192,23 @@ def procedural_doorways(seeds, max_match_m: float = 1.0) -> dict:
             else:
                 h_fn += 1
         true_centres = [d.center for d in md.doorways]
-        h_fp = sum(1 for f in found if min((math.dist(f.center_xy, c) for c in true_centres), default=9) > max_match_m)
+        h_fp = sum(1 for f in found
+                   if min((math.dist(f.center_xy, c) for c in true_centres), default=9.0) > max_match_m)
         tp, fn, fp, n_found = tp + h_tp, fn + h_fn, fp + h_fp, n_found + len(found)
         per_house.append({"seed": seed, "doors": len(doors), "found": len(found), "tp": h_tp, "fn": h_fn,
-                          "fp": h_fp, "widths": [round(d.width_m, 2) for d in doors], "kinds": [d.kind for d in doors]})
+                          "fp": h_fp, "widths": [round(d.width_m, 2) for d in doors]})
         sim.close()
     return {"recall": tp / max(1, tp + fn), "precision": (n_found - fp) / max(1, n_found),
-            "evaluated": n_eval, "skipped_unexplored": n_skipped, "tp": tp, "fn": fn, "fp": fp, "houses": per_house}
+            "evaluated": n_eval, "skipped_unexplored": n_skipped, "tp": tp, "fn": fn, "fp": fp,
+            "houses": per_house}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer frames and houses")
     ap.add_argument("--json", help="write all figures to this JSON file")
+    ap.add_argument("--save-frames", metavar="NPZ",
+                    help="also save the 20x20 m house frames in the `fasteqa bench mapping` format")
     ap.add_argument("--skip-doorways", action="store_true", help="skip the procedural doorway evaluation")
     args = ap.parse_args()
     warm_up()
@@ -207,6 +218,9 @@ def main() -> None:
     pts = [(2.5, 2.5), (7.5, 2.5), (7.5, 7.5), (12.5, 7.5), (12.5, 12.5), (17.5, 12.5)]
     frames = synthetic_frames(house, spin_poses(pts[: 3 if args.quick else 6]))
     print(f"20x20 m house: {len(frames)} frames of {W}x{H}")
+    if args.save_frames:
+        np.savez_compressed(args.save_frames, depth=np.stack([f[0] for f in frames]), K=K,
+                            T_world_camera=np.stack([f[1] for f in frames]), bounds=house.bounds)
     for voxel, n_ref in ((0.1, len(frames)), (0.05, 8 if args.quick else 16)):
         r = speed_and_accuracy(frames, house.bounds, voxel, n_ref)
         report[f"speed_{voxel}"] = r
@@ -214,7 +228,8 @@ def main() -> None:
           f"{'fronts':>6} {'path':>6} {'step':>6} {'IoU.4':>6} {'IoU1.0':>6} {'IoU2d':>6}")
     for voxel in (0.1, 0.05):
         r = report[f"speed_{voxel}"]
-        print(f"{voxel:>6} {'x'.join(map(str, r['grid'])):>14} {r['integrate_ms']:9.2f} {r['reference_ms']:8.1f} "
+        grid = "x".join(map(str, r["grid"]))
+        print(f"{voxel:>6} {grid:>14} {r['integrate_ms']:9.2f} {r['reference_ms']:8.1f} "
               f"{r['reference_ms'] / r['integrate_ms']:6.1f} {r['maps_ms']:6.2f} {r['doorways_ms']:6.2f} "
               f"{r['frontiers_ms']:6.2f} {r['path_ms']:6.2f} {r['plan_ms']:6.2f} {r['iou_slice_0.4m']:6.3f} "
               f"{r['iou_slice_1.0m']:6.3f} {r['iou_occupied_2d']:6.3f}")
@@ -222,9 +237,10 @@ def main() -> None:
     small = grid_house(2, 2, room_size_m=5.0, seed=3)
     big = grid_house(6, 6, room_size_m=math.sqrt(1000.0) / 6, seed=3)
     route = [(1.5, 1.5), (2.5, 2.5), (3.5, 1.5), (2.5, 3.5), (1.5, 3.5)]
-    s = step_cost(synthetic_frames(small, spin_poses(route)), small.bounds)
-    b = step_cost(synthetic_frames(big, spin_poses(route)), big.bounds)
-    report["scaling"] = {"100m2": s, "1000m2": b, "ratio": b["step_ms"] / s["step_ms"]}
+    sc = step_costs({"100m2": (synthetic_frames(small, spin_poses(route)), small.bounds),
+                     "1000m2": (synthetic_frames(big, spin_poses(route)), big.bounds)})
+    s, b = sc["100m2"], sc["1000m2"]
+    report["scaling"] = {**sc, "ratio": b["step_ms"] / s["step_ms"]}
     print(f"\nper-step cost (integrate + planning) 100 m² {s['step_ms']:.2f} ms (grid {s['grid'][:2]}) vs "
           f"1,000 m² {b['step_ms']:.2f} ms (grid {b['grid'][:2]}): x{b['step_ms'] / s['step_ms']:.2f}")
 
@@ -233,12 +249,14 @@ def main() -> None:
         d = procedural_doorways(seeds)
         report["doorways"] = d
         print(f"\ndoorways in {len(list(seeds))} procedural houses: recall {d['recall']:.2f} precision "
-              f"{d['precision']:.2f} (tp {d['tp']} fn {d['fn']} fp {d['fp']}; {d['skipped_unexplored']} doors "
-              "skipped as unexplored)")
+              f"{d['precision']:.2f} (tp {d['tp']} fn {d['fn']} fp {d['fp']}; "
+              f"{d['skipped_unexplored']} doors skipped as unexplored)")
+        print("  (precision: clusters within 1 m of a true doorway / all clusters)")
         for h in d["houses"]:
-            print(f"  seed {h['seed']}: doors {h['doors']} found {h['found']} tp {h['tp']} fn {h['fn']} fp {h['fp']} "
+            print(f"  seed {h['seed']}: doors {h['doors']} clusters {h['found']} tp {h['tp']} fn {h['fn']} "
+                  f"fp {h['fp']} "
                   f"widths {h['widths']}")
-    else:
+    elif not args.skip_doorways:
         print("\nprocedural simulator not installed: doorway precision/recall skipped")
     if args.json:
         with open(args.json, "w") as f:

@@ -23,7 +23,9 @@ EXAMPLES = {
     "run": """examples:
   fasteqa run --scene procedural:7 --question "Where is the sofa?" \
       --choices "kitchen|living room|bedroom|bathroom"
-  fasteqa run --scene procedural:7 --question "What colour is the bed?" --preset fbe --out runs/one""",
+  fasteqa run --scene procedural:7 --question "What colour is the bed?" --preset fbe --out runs/one
+  fasteqa run --scene habitat:00800-TEEsavR23oF --hm3d-root data/scene_datasets/hm3d \
+      --question "Is there a sofa?" --choices "Yes|No"    # HM3D in habitat-sim""",
     "parse": """examples:
   fasteqa parse "Is the lamp in the master bedroom on?"
   fasteqa parse --benchmark bench.jsonl --json
@@ -41,7 +43,8 @@ EXAMPLES = {
   fasteqa eval --benchmark bench.jsonl --out runs/fast-eqa
   fasteqa eval --benchmark bench.jsonl --out runs/fbe --preset fbe --workers 2 --trials 3
   fasteqa eval --benchmark bench.jsonl --out runs/k5 --set agent.memory.k=5 --limit 20
-  fasteqa eval --benchmark hm-eqa:questions.csv --out runs/hm --perception openai --executor ray
+  fasteqa eval --benchmark hm-eqa:questions.csv --out runs/hm --hm3d-root data/scene_datasets/hm3d \
+      --perception openai --executor ray        # HM3D scenes: habitat-sim is the default there
   fasteqa eval --benchmark bench.jsonl --out runs/shard0 --shard 0/4   # one of four machines
 Rerunning the same command resumes: finished episodes are skipped.""",
     "report": """examples:
@@ -99,6 +102,20 @@ def _config_args(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _sim_args(p: argparse.ArgumentParser, default_help: str) -> None:
+    g = p.add_argument_group("simulator")
+    g.add_argument(
+        "--sim",
+        choices=("procedural", "habitat"),
+        help=f"procedural houses or habitat-sim on HM3D (default: {default_help})",
+    )
+    g.add_argument(
+        "--hm3d-root",
+        metavar="DIR",
+        help="the HM3D folder holding train/, val/, minival/ (habitat; default: $FASTEQA_HM3D_ROOT)",
+    )
+
+
 def _common(p: argparse.ArgumentParser, dry_run: bool = True) -> None:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress output (CI, scripts)")
     if dry_run:
@@ -131,14 +148,22 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
 
     p = _sub(subs, "run", "answer one question in one scene")
-    p.add_argument("--scene", required=True, help="scene id, e.g. procedural:7")
+    p.add_argument(
+        "--scene",
+        required=True,
+        help="scene id: procedural:SEED, or habitat:SCENE (an HM3D scene, e.g. habitat:00800-TEEsavR23oF)",
+    )
     p.add_argument("--question", required=True, help="the question text")
     p.add_argument("--choices", help='multiple-choice options separated by "|" (letters A, B, ... in order)')
     p.add_argument("--answer", help="the right answer (a letter, or text for open questions), to score it")
     p.add_argument(
-        "--start", metavar="X,Y[,YAW]", help="start pose in metres and radians (default: the scene's)"
+        "--start",
+        metavar="X,Y[,YAW]",
+        help="start pose in metres and radians, our z-up frame (default: the scene's; in habitat "
+        "on the storey with the most floor)",
     )
     p.add_argument("--out", help="run directory (default: runs/run-<time>)")
+    _sim_args(p, "the kind the --scene prefix names")
     _config_args(p)
     _common(p)
 
@@ -202,6 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="require an existing run in DIR")
     p.add_argument("--force", action="store_true", help="start over when DIR holds a run with another config")
     p.add_argument("--no-record", action="store_true", help="do not record episodes (no per-episode reports)")
+    _sim_args(p, "procedural for FILE.jsonl, habitat for the HM3D benchmarks")
     _config_args(p)
     _common(p)
 

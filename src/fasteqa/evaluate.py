@@ -4,7 +4,12 @@
 from the run directory, runs them (in this process, a spawn pool, or on Ray), appends one row per
 finished episode to results.jsonl, and writes summary.json and report.html at the end. The same
 call on the same directory resumes: finished episodes are skipped, a torn last line is dropped,
-and a different configuration is refused unless ``force``.
+and a different configuration (or simulator) is refused unless ``force``.
+
+The simulator (``fasteqa.runner.simulators.SimulatorChoice``: the procedural houses, or
+habitat-sim on an HM3D folder) is chosen by the caller; for habitat every scene is looked up and
+habitat-sim imported before anything is written, so a wrong folder is one error, not one failed
+episode per question.
 
 Worker-side code (building the simulator, perception and agent, running one episode and turning
 its ``EpisodeResult`` into a row) lives in ``fasteqa.runner.episode``; this module only plans and
@@ -33,6 +38,7 @@ from fasteqa.runner.episode import (
     trial_seed,
 )
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
+from fasteqa.runner.simulators import SimulatorChoice, check_scenes
 from fasteqa.types import Question
 
 JUDGE_CACHE = "judge_cache.jsonl"
@@ -120,8 +126,12 @@ def select_questions(
     return qs[i::n]
 
 
-def run_config(benchmark: str, config: FastEQAConfig) -> dict[str, Any]:
-    """What config.json holds: the run's identity (benchmark, resolved config) and provenance."""
+def run_config(
+    benchmark: str, config: FastEQAConfig, simulator: SimulatorChoice | None = None
+) -> dict[str, Any]:
+    """What config.json holds: the run's identity (benchmark, resolved config, simulator kind) and
+    provenance (the HM3D folder, version, git SHA, prompt hashes)."""
+    sim = simulator or SimulatorChoice()
     try:
         from fasteqa.perception.prompts import prompt_hashes
 
@@ -131,6 +141,8 @@ def run_config(benchmark: str, config: FastEQAConfig) -> dict[str, Any]:
     return {
         "benchmark": benchmark,
         "config": config.to_dict(),
+        "simulator": sim.kind,
+        "hm3d_root": sim.hm3d_root,
         "fasteqa_version": __version__,
         "git_sha": rundir.git_sha(),
         "prompt_hashes": hashes,
@@ -155,8 +167,10 @@ def plan_evaluation(
     config: FastEQAConfig,
     options: EvalOptions | None = None,
     questions: Sequence[Question] | None = None,
+    simulator: SimulatorChoice | None = None,
 ) -> EvalPlan:
-    """Count the episodes a run would do and check the output directory, without writing."""
+    """Count the episodes a run would do and check the output directory and (for habitat) the
+    scenes, without writing."""
     opts = options or EvalOptions()
     out = Path(out_dir)
     if questions is None:
@@ -164,6 +178,7 @@ def plan_evaluation(
 
         questions = load_benchmark(benchmark)
     selected = select_questions(questions, opts.limit, opts.shard)
+    check_scenes(simulator or SimulatorChoice(), selected)
     wanted = {(q.question_id, t) for t in range(opts.trials) for q in selected}
     conflict, done = None, set()
     cfg_path = out / rundir.CONFIG_JSON
@@ -171,11 +186,7 @@ def plan_evaluation(
         import json
 
         saved = json.loads(cfg_path.read_text(encoding="utf-8"))
-        mine = run_config(benchmark, config)
-        conflict = rundir.first_difference(
-            {k: saved.get(k) for k in rundir.IDENTITY_KEYS},
-            json.loads(json.dumps({k: mine[k] for k in rundir.IDENTITY_KEYS})),
-        )
+        conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator))
         if conflict is None:
             done = {rundir.row_key(r) for r in rundir.read_results(out / rundir.RESULTS_JSONL)} & wanted
     return EvalPlan(len(selected), len(wanted), len(done), conflict)
@@ -188,15 +199,19 @@ def run_evaluation(
     options: EvalOptions | None = None,
     progress: Progress | None = None,
     questions: Sequence[Question] | None = None,
+    simulator: SimulatorChoice | None = None,
 ) -> EvalOutcome:
     """Run (or resume) an evaluation of ``config`` on ``benchmark`` into ``out_dir``.
 
     benchmark: a spec for ``fasteqa.bench.load_benchmark`` (also recorded in config.json);
     ``questions`` may be passed to skip loading it. ``progress``: where to report (None: quiet).
+    ``simulator``: which simulator loads the scenes (None: the procedural houses).
     Raises ``ConfigError`` when ``out_dir`` holds a run with another configuration (see
-    ``EvalOptions.force``); an exception inside an episode only marks that episode's row.
+    ``EvalOptions.force``), ``SceneError`` / ``BackendNotInstalled`` when habitat cannot load the
+    scenes; an exception inside an episode only marks that episode's row.
     """
     opts = options or EvalOptions()
+    sim = simulator or SimulatorChoice()
     t0 = time.perf_counter()
     out = Path(out_dir)
     if questions is None:
@@ -204,7 +219,10 @@ def run_evaluation(
 
         questions = load_benchmark(benchmark)
     selected = select_questions(questions, opts.limit, opts.shard)
-    done_rows = rundir.prepare(out, run_config(benchmark, config), force=opts.force, must_exist=opts.resume)
+    check_scenes(sim, selected)
+    done_rows = rundir.prepare(
+        out, run_config(benchmark, config, sim), force=opts.force, must_exist=opts.resume
+    )
     done = {rundir.row_key(r) for r in done_rows}
     tasks = [
         EpisodeTask(
@@ -217,6 +235,7 @@ def run_evaluation(
             else None,
             components=opts.components,
             judge_cache=str(out / JUDGE_CACHE),
+            simulator=sim,
         )
         for t in range(opts.trials)
         for q in selected

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections import Counter, defaultdict
 
 import numpy as np
@@ -11,8 +12,11 @@ import pytest
 from fasteqa.bench import load_benchmark
 from fasteqa.bench.generator import generate_benchmark, write_jsonl
 from fasteqa.bench.gt_paths import NavField
-from fasteqa.bench.question_facts import FILLER, display
+from fasteqa.bench.question_facts import MAX_COUNT, display, the_in
+from fasteqa.bench.templates_choice import NO_CHOICE, NONE_CHOICE
+from fasteqa.bench.templates_comparison import MEASURES, same_choice
 from fasteqa.errors import ConfigError
+from fasteqa.perception.vocabulary import COLORS
 from fasteqa.sim.procedural import ProceduralSimulator
 from fasteqa.types import NavGrid, ObjectInfo, RoomInfo, SceneMetadata
 
@@ -40,16 +44,111 @@ def test_acceptance_figures(bench50, tmp_path):
     assert len(rows) >= 450
     cats = Counter(r["category"] for r in rows)
     assert sum(1 for n in cats.values() if n >= 0.08 * len(rows)) >= 6, cats
+    assert all(cats[c] >= 0.08 * len(rows) for c in ("existence", "state", "count", "comparison")), cats
     mc = [r for r in rows if r["choices"]]
     letters = Counter(r["answer"] for r in mc)
     assert all(0.20 <= letters[x] / len(mc) <= 0.30 for x in "ABCD"), letters
+    for cat in cats:  # within a category too: "pick the lowest count" must not beat chance
+        in_cat = Counter(r["answer"] for r in mc if r["category"] == cat)
+        assert all(0.18 <= in_cat[x] / sum(in_cat.values()) <= 0.32 for x in "ABCD"), (cat, in_cat)
     assert 0.08 <= (len(rows) - len(mc)) / len(rows) <= 0.25  # open-ended variants
     assert len({r["question_id"] for r in rows}) == len(rows)
     assert len({r["question"] for r in rows if r["category"] == "location"}) > 3  # several phrasings
+    for tpl in ("exr", "exh", "st", "ct", "idc", "big", "same"):
+        forms = {" ".join(r["question"].split()[:3]) for r in mc if r["template"] == tpl}
+        assert len(forms) >= 2, (tpl, forms)
     path = write_jsonl(rows, tmp_path / "bench.jsonl")
     loaded = load_benchmark(str(path))
     assert [q.question_id for q in loaded] == [r["question_id"] for r in rows]
     assert all(q.init_pose is not None and q.gt_path_length_m is not None for q in loaded)
+
+
+def test_four_real_options_and_room_counts(bench50):
+    rows, _ = bench50
+    for r in rows:
+        if r["choices"]:
+            assert len(r["choices"]) == 4 and len(set(r["choices"])) == 4, r
+            assert not any("do not choose" in c.lower() for c in r["choices"]), r
+            assert r["choices"] != ["Yes", "No"] and "Yes" not in r["choices"], r
+        if r["category"] == "count":
+            assert r["template"] == "ct" and "in the house" not in r["question"], r
+            assert 0 <= int(_answer_text(r)) <= MAX_COUNT and len(r["rooms"]) == 1
+    zero = [r for r in rows if r["template"] == "ct" and _answer_text(r) == "0"]
+    assert 0 < len(zero) < 0.4 * sum(r["template"] == "ct" for r in rows)
+
+
+def _option_object(meta, names, text):
+    """The object a choice like "the lamp in the living room" names (unique by construction)."""
+    m = re.fullmatch(r"the (.+) in the (.+)", text)
+    assert m, text
+    found = [o for o in meta.objects if display(o.category) == m.group(1) and names[o.room_id] == m.group(2)]
+    assert len(found) == 1, text
+    return found[0]
+
+
+def _check_row(r, meta):
+    """Recompute the answer of one row from the house ground truth."""
+    objs = {o.id: o for o in meta.objects}
+    names = {ro.id: ro.name for ro in meta.rooms}
+    ans, tpl = _answer_text(r), r["template"]
+    ev = [objs[i] for i in r["evidence"]]
+    others = [c for c in r["choices"] or [] if c != ans]
+    room = next((ro for ro in meta.rooms if r["rooms"] and ro.name == r["rooms"][0]), None)
+    in_room = [o for o in meta.objects if room is not None and o.room_id == room.id]
+    if tpl == "loc":
+        assert {names[o.room_id] for o in ev} == {ans}
+        assert all(o.category == r["targets"][0] for o in ev)
+        assert sum(o.category == r["targets"][0] for o in meta.objects) == len(ev)  # all of them
+    elif tpl == "ct":
+        assert int(ans) == sum(o.category == r["targets"][0] for o in in_room) == len(ev)
+    elif tpl == "co":
+        assert ev[0].color == ans and ans not in others
+    elif tpl == "wall":
+        assert room.wall_color == ans and ans not in others
+    elif tpl == "exr":
+        assert ev and all(display(o.category) == ans and o.room_id == room.id for o in ev)
+        assert not any(display(o.category) in others for o in in_room)
+    elif tpl == "exh":
+        cat = r["targets"][0]
+        holders = {names[o.room_id] for o in meta.objects if o.category == cat}
+        if ans == NO_CHOICE:
+            assert not holders and not ev
+        else:
+            assert {f"Yes, in the {h}" for h in holders} == {ans} and ev
+        assert all(c == NO_CHOICE or c[len("Yes, in the ") :] not in holders for c in others)
+    elif tpl == "st":
+        state = "on" if re.search(r"\bon\b", r["question"]) else "off"
+        options = [c for c in r["choices"] if c.startswith("the ")]
+        hits = [c for c in options if _option_object(meta, names, c).state == state]
+        assert hits == ([] if ans == NONE_CHOICE else [ans]), r
+        assert {_option_object(meta, names, c).id for c in options} <= set(r["evidence"])
+    elif tpl == "sto":
+        assert ev[0].state == ans
+    elif tpl == "idc":
+        color = next(c for c in r["question"].rstrip("?").split() if c in COLORS)
+        assert [o for o in in_room if o.color == color] == ev[:1] and display(ev[0].category) == ans
+        assert not any(display(o.category) in others and o.color == color for o in in_room)
+    elif tpl == "nx":
+        assert display(ev[0].category) == ans
+    elif tpl == "big":
+        word = next(w for w in MEASURES if w in r["question"])
+        measure, largest, _ = MEASURES[word]
+        options = [_option_object(meta, names, c) for c in r["choices"] if c.startswith("the ")]
+        values = [measure(o) for o in options]
+        if ans == same_choice(word):
+            assert len(options) == 3 and max(values) <= 1.15 * min(values)
+        else:
+            best = options[values.index(max(values) if largest else min(values))]
+            assert ans == the_in(best.category, names[best.room_id])
+    elif tpl == "same":
+        truth, anchor = ev[0], ev[1]
+        assert display(truth.category) == ans and truth.room_id == anchor.room_id == room.id
+        same = "same color" in r["question"] or "matches" in r["question"]
+        assert (truth.color == anchor.color) == same
+        for o in ev[2:]:
+            assert display(o.category) in others and (o.color == anchor.color) != same
+    else:
+        raise AssertionError(f"unchecked template {tpl}")
 
 
 def test_ground_truth_matches_the_house(bench50):
@@ -57,39 +156,8 @@ def test_ground_truth_matches_the_house(bench50):
     n_far = 0
     for r in rows:
         meta = metas[int(r["scene_id"].split(":")[1])]
-        objs = {o.id: o for o in meta.objects}
-        names = {ro.id: ro.name for ro in meta.rooms}
-        ans = _answer_text(r)
-        ev = [objs[i] for i in r["evidence"]]
-        tpl = r["template"]
-        if r["choices"]:
-            assert len(r["choices"]) == 4 and ans != FILLER and len(set(r["choices"]) - {FILLER}) >= 2
-        if tpl == "loc":
-            assert {names[o.room_id] for o in ev} == {ans}
-            assert all(o.category == r["targets"][0] for o in ev)
-            assert sum(o.category == r["targets"][0] for o in meta.objects) == len(ev)  # all of them
-        elif tpl == "ct":
-            (room,) = [ro for ro in meta.rooms if ro.name == r["rooms"][0]]
-            assert int(ans) == sum(
-                o.category == r["targets"][0] and o.room_id == room.id for o in meta.objects
-            )
-        elif tpl == "cth":
-            assert int(ans) == sum(o.category == r["targets"][0] for o in meta.objects) == len(ev)
-        elif tpl == "co":
-            assert ev[0].color == ans and ans not in [c for c in r["choices"] or [] if c != ans]
-        elif tpl in ("ex", "exh"):
-            assert (ans == "Yes") == bool(ev)
-        elif tpl == "st":
-            assert ev[0].state.lower() == ans.lower()
-        elif tpl == "same":
-            assert (ev[0].color == ev[1].color) == (ans == "Yes")
-        elif tpl == "id":
-            assert all(display(o.category) == ans for o in ev)
-            others = [c for c in r["choices"] if c != ans]
-            (room,) = [ro for ro in meta.rooms if ro.name == r["rooms"][0]]
-            assert not any(display(o.category) in others and o.room_id == room.id for o in meta.objects)
-        elif tpl == "nx":
-            assert display(ev[0].category) == ans
+        _check_row(r, meta)
+        ev = [o for o in meta.objects if o.id in set(r["evidence"])]
         # the start is navigable, outside the evidence rooms, and the path is at least the beeline
         p = r["init_pose"]
         start_room = meta.room_at(p["x"], p["y"])
@@ -114,13 +182,8 @@ def test_blind_baselines_near_chance(bench50):
     for r in train:
         if r["choices"]:
             prior[r["template"]][_answer_text(r)] += 1
-    hits, chance = 0, 0.0
-    for r in test:
-        real = [c for c in r["choices"] if c != FILLER]
-        guess = max(real, key=lambda c: (prior[r["template"]][c], c))
-        hits += guess == _answer_text(r)
-        chance += 1 / len(real)
-    assert abs(hits / len(test) - chance / len(test)) <= 0.10, (hits / len(test), chance / len(test))
+    hits = sum(max(r["choices"], key=lambda c: (prior[r["template"]][c], c)) == _answer_text(r) for r in test)
+    assert abs(hits / len(test) - 0.25) <= 0.10, hits / len(test)
 
 
 def test_deterministic_and_validated():

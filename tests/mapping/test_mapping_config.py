@@ -20,6 +20,8 @@ from fasteqa.mapping import MappingConfig
         ({"min_doorway_cluster_cells": 2.5}, "min_doorway_cluster_cells"),
         ({"max_step_m": 0.0}, "max_step_m"),
         ({"unsafe_cost": 0.5}, "unsafe_cost"),
+        ({"lintel_band_m": (2.5, 1.9)}, "lintel_band_m"),
+        ({"lintel_band_m": "high"}, "lintel_band_m"),
     ],
 )
 def test_bad_values_are_rejected(kwargs, match):
@@ -32,3 +34,8 @@ def test_defaults_follow_the_reference_code():
     assert (cfg.voxel_size_m, cfg.truncation_voxels, cfg.free_height_m) == (0.1, 5, 0.4)
     assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples, cfg.max_step_m) == (5.0, 3, 3.0)
     assert cfg.truncation_m == pytest.approx(0.5)
+
+
+def test_lintel_band_from_json_is_a_tuple():
+    assert MappingConfig(lintel_band_m=[1.8, 2.4]).lintel_band_m == (1.8, 2.4)
+    assert MappingConfig(lintel_band_m=None).lintel_band_m is None

@@ -95,6 +95,113 @@ def test_parser_cases(parser, question, targets, rooms, qtype):
     assert parsed.source == "lexical"
 
 
+@pytest.mark.parametrize(
+    "question,choices,targets,rooms,qtype",
+    [
+        (
+            "Which of these can be found in the kids bedroom?",
+            ["lamp", "desk", "TV", "plant"],
+            [
+                ("lamp", "kids bedroom"),
+                ("desk", "kids bedroom"),
+                ("tv", "kids bedroom"),
+                ("plant", "kids bedroom"),
+            ],
+            ["bedroom"],
+            "identification",
+        ),
+        (
+            "Which lamp is on?",
+            ["the lamp in the living room", "the lamp in the master bedroom", "the lamp in the hallway"],
+            [("lamp", "living room"), ("lamp", "master bedroom"), ("lamp", "hallway")],
+            ["living room", "bedroom", "hallway"],
+            "state",
+        ),
+        (
+            "Which of these was left off, if any?",
+            ["None of them", "the TV in the den", "the lamp in the guest bedroom", "the lamp in the kitchen"],
+            [("tv", "den"), ("lamp", "guest bedroom"), ("lamp", "kitchen")],
+            ["living room", "bedroom", "kitchen"],
+            "state",
+        ),
+        (
+            "Which painting is the tallest: the one in the master bedroom, the one in the hallway or "
+            "the one in the kitchen?",
+            [
+                "the painting in the master bedroom",
+                "They are about the same height",
+                "the painting in the hallway",
+                "the painting in the kitchen",
+            ],
+            [("painting", "master bedroom"), ("painting", "hallway"), ("painting", "kitchen")],
+            ["bedroom", "hallway", "kitchen"],
+            "comparison",
+        ),
+        (
+            "In the living room, which of these matches the color of the sofa?",
+            ["armchair", "TV", "rug", "bookshelf"],
+            [
+                ("sofa", "living room"),
+                ("armchair", "living room"),
+                ("tv", "living room"),
+                ("rug", "living room"),
+                ("bookshelf", "living room"),
+            ],
+            ["living room"],
+            "comparison",
+        ),
+        (
+            "Which object in the guest bedroom is pink?",
+            ["wardrobe", "bed", "chair", "lamp"],
+            [
+                ("wardrobe", "guest bedroom"),
+                ("bed", "guest bedroom"),
+                ("chair", "guest bedroom"),
+                ("lamp", "guest bedroom"),
+            ],
+            ["bedroom"],
+            "identification",
+        ),
+        (  # not a "which" question: the anchor is what to look at, the options are not targets
+            "What is next to the bed in the master bedroom?",
+            ["sofa", "nightstand", "toilet", "stove"],
+            [("bed", "master bedroom")],
+            ["bedroom"],
+            "identification",
+        ),
+        (
+            "Is there a bathtub in the house?",
+            [
+                "Yes, in the bathroom",
+                "Yes, in the guest bathroom",
+                "Yes, in the laundry room",
+                "No, there isn't one",
+            ],
+            [("bathtub", None)],
+            ["bathroom"],
+            "existence",
+        ),
+        (
+            "Which room is the stove in?",
+            ["kitchen", "living room", "garage", "bathroom"],
+            [("stove", None)],
+            ["kitchen"],
+            "location",
+        ),
+    ],
+)
+def test_parser_option_questions(parser, question, choices, targets, rooms, qtype):
+    """In "which" questions the objects the choices offer are the targets, qualified by their room
+    or the question's room; rooms are those the targets are in (or imply)."""
+    parsed = parser.parse(question, choices)
+    assert [(t.name, t.room) for t in parsed.targets] == targets
+    assert list(parsed.rooms) == rooms
+    assert parsed.question_type == qtype
+    offered = parser.option_targets(question, choices)
+    assert len(offered) == len(choices)
+    assert {(t.name, t.room) for t in offered if t is not None} <= set(targets)
+
+
 def test_parser_protocol_and_choice_fallback(parser):
     assert isinstance(parser, QuestionParser)
     parsed = parser.parse(

@@ -83,6 +83,13 @@ def test_answers_from_memory_with_evidence(benchmark):
     accuracy = 1 - len(wrong) / len(outcomes)
     assert len({r["category"] for r in rows}) >= 6
     assert accuracy >= 0.95, wrong
+    # every template, the four-option forms of existence, state and comparison included
+    by_template: dict[str, list[bool]] = {}
+    for r, ok, _ in outcomes:
+        by_template.setdefault(r["template"], []).append(ok)
+    assert {"exr", "st", "same", "idc", "ct"} <= set(by_template), sorted(by_template)
+    for tpl, oks in by_template.items():
+        assert len(oks) < 4 or np.mean(oks) >= 0.85, (tpl, oks)
 
 
 def test_without_evidence_is_near_chance(benchmark):
@@ -92,6 +99,7 @@ def test_without_evidence_is_near_chance(benchmark):
     ]
     accuracy = np.mean([ok for _, ok, _ in outcomes])
     chance = np.mean([c for _, _, c in outcomes])
+    assert chance == 0.25  # four real options everywhere
     assert accuracy <= chance + 0.15, (accuracy, chance)
 
 

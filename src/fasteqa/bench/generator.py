@@ -5,13 +5,15 @@ metadata and navigation are used, nothing is rendered), proposes candidate quest
 category (``fasteqa.bench.templates``) and picks ``per_house`` of them:
 
 - categories are balanced over the whole benchmark (the least-asked category with candidates left
-  goes next), and within a category the least-used answer goes first (as many "yes" as "no",
-  colours and counts spread), so answer priors do not help a blind agent;
+  goes next), and within a category the least-used answer goes first (as many "none of them"
+  as any one lamp, colours and counts spread), so answer priors do not help a blind agent;
 - ``open_fraction`` of all questions (15 %) are asked open, taken from the templates that have an
-  open form (location, state, "what is next to", count, colour): ``choices`` null, ``answer`` the
-  text;
-- multiple-choice answer letters are assigned globally to the least-used letter the question's
-  layout allows (numeric choices are consecutive and ascending), so every letter gets ~25 %;
+  open form (location, "is the TV on or off", "what is next to", count, colour): ``choices``
+  null, ``answer`` the text;
+- every multiple-choice question has four real options, exactly one true (no filler options);
+- multiple-choice answer letters are assigned to the least-used letter (in the question's
+  category, then overall) that its layout allows (numeric choices are consecutive and
+  ascending), so every letter gets ~25 % overall and within each category;
 - the initial pose is a navigable point outside the evidence rooms, at least ``min_start_m``
   (4 m) of ground-truth path away when one of ``n_start_samples`` samples is, else the farthest;
 - ``gt_path_length_m`` follows ``fasteqa.bench.gt_paths``.
@@ -33,10 +35,10 @@ from typing import Any
 import numpy as np
 
 from fasteqa.bench.gt_paths import NavField
-from fasteqa.bench.question_facts import FILLER, Draft, HouseFacts, Priors
+from fasteqa.bench.question_facts import Draft, HouseFacts, Priors
 from fasteqa.bench.templates import BUILDERS
 from fasteqa.config import check_range
-from fasteqa.errors import ConfigError, DataFormatError
+from fasteqa.errors import ConfigError, DataFormatError, FastEQAError
 from fasteqa.sim.base import Simulator
 
 LETTERS = "ABCD"
@@ -50,17 +52,24 @@ def _default_factory(seed: int) -> Simulator:
 
 
 class _LetterBalancer:
-    """Gives each multiple-choice question the least-used letter its layout allows."""
+    """Gives each multiple-choice question the letter its layout allows that is least used in its
+    category (then overall), so letters are balanced within every category too (a count of 0 is
+    always "A" in ascending choices; the other counts make up for it)."""
 
     def __init__(self, rng: np.random.Generator):
         self.counts: Counter = Counter()
+        self.by_category: Counter = Counter()
         self.rng = rng
 
-    def choose(self, allowed: list[int]) -> int:
-        low = min(self.counts[p] for p in allowed)
-        best = [p for p in allowed if self.counts[p] == low]
+    def choose(self, allowed: list[int], category: str = "") -> int:
+        def use(p: int) -> tuple[int, int]:
+            return self.by_category[category, p], self.counts[p]
+
+        low = min(use(p) for p in allowed)
+        best = [p for p in allowed if use(p) == low]
         p = best[int(self.rng.integers(len(best)))]
         self.counts[p] += 1
+        self.by_category[category, p] += 1
         return p
 
 
@@ -68,17 +77,13 @@ def _choices(draft: Draft, balancer: _LetterBalancer, rng: np.random.Generator) 
     """(four choices, answer letter) for a multiple-choice draft."""
     if draft.layout == "numeric":
         n = int(draft.truth)
-        p = balancer.choose([q for q in range(4) if n - q >= 0])
+        p = balancer.choose([q for q in range(4) if n - q >= 0], draft.category)
         return [str(n - p + i) for i in range(4)], LETTERS[p]
-    p = balancer.choose(list(range(4)))
-    if draft.layout == "binary":
-        choices = [FILLER] * 4
-        others = [q for q in range(4) if q != p]
-        choices[others[int(rng.integers(len(others)))]] = draft.distractors[0]
-    else:
-        choices = [str(d) for d in rng.permutation(list(draft.distractors))[:3]]
-        choices.insert(p, "")
-    choices[p] = draft.truth
+    if draft.layout != "free" or len(set(draft.distractors) - {draft.truth}) < 3:
+        raise FastEQAError(f"template draft {draft.key!r} does not have four distinct real options")
+    p = balancer.choose(list(range(4)), draft.category)
+    choices = [str(d) for d in rng.permutation(list(draft.distractors))[:3]]
+    choices.insert(p, draft.truth)
     return choices, LETTERS[p]
 
 
@@ -110,10 +115,16 @@ def _start_pose(
     return (float(best[0][0]), float(best[0][1]), yaw), float(best[1])
 
 
-def _take(drafts: list[Draft], used_truths: Counter, rng: np.random.Generator) -> Draft:
-    """Remove and return a draft whose answer has been used least in its category."""
-    low = min(used_truths[d.truth] for d in drafts)
-    best = [i for i, d in enumerate(drafts) if used_truths[d.truth] == low]
+def _allowed(draft: Draft, open_ok: bool) -> bool:
+    return open_ok or draft.layout != "open"
+
+
+def _take(drafts: list[Draft], used_truths: Counter, rng: np.random.Generator, open_ok: bool) -> Draft:
+    """Remove and return a draft whose answer has been used least in its category (open-only
+    drafts only while open questions are below their share)."""
+    allowed = [i for i, d in enumerate(drafts) if _allowed(d, open_ok)]
+    low = min(used_truths[drafts[i].truth] for i in allowed)
+    best = [i for i in allowed if used_truths[drafts[i].truth] == low]
     return drafts.pop(best[int(rng.integers(len(best)))])
 
 
@@ -192,13 +203,15 @@ def _house_rows(
     rows: list[dict[str, Any]] = []
     seen_keys: set[str] = set()
     while len(rows) < per_house:
-        live = [c for c, ds in pool.items() if ds]
+        n_next = sum(v for k, v in asked.items() if k != OPEN_KEY) + 1
+        open_ok = asked[OPEN_KEY] < open_fraction * n_next
+        live = [c for c, ds in pool.items() if any(_allowed(d, open_ok) for d in ds)]
         if not live:
             break
         low = min(asked[c] for c in live)
         cats = [c for c in live if asked[c] == low]
         cat = cats[int(house_rng.integers(len(cats)))]
-        draft = _take(pool[cat], used_truths[cat], house_rng)
+        draft = _take(pool[cat], used_truths[cat], house_rng, open_ok)
         if draft.key in seen_keys:
             continue
         start = _start_pose(sim, nav, draft, house_rng, min_start_m, n_start_samples)
@@ -208,8 +221,7 @@ def _house_rows(
         asked[cat] += 1
         used_truths[cat][draft.truth] += 1
         (x, y, yaw), gt_m = start
-        n_asked = sum(v for k, v in asked.items() if k != OPEN_KEY)
-        if draft.open_answer is not None and asked[OPEN_KEY] < open_fraction * n_asked:
+        if draft.open_answer is not None and open_ok:
             asked[OPEN_KEY] += 1  # open questions are counted under their category and here
             question, choices, answer = draft.open_text or draft.text, None, draft.open_answer
         else:

@@ -14,12 +14,19 @@ from fasteqa.types import ObjectInfo, RoomInfo, SceneMetadata
 
 MAX_PRIOR = 0.85  # an answer more likely than this from the priors alone is not asked
 MAX_COLOR_SHARE = 0.6
-MIN_SIZE_RATIO = 1.5  # "bigger than": volumes must differ at least this much
-FILLER = "(Do not choose this option)"  # HM-EQA's filler for questions with two real options
+MIN_SIZE_RATIO = 1.5  # "the biggest": its volume is at least this many times the runner-up's
+MIN_HEIGHT_RATIO = 1.3  # "the tallest": its height is at least this many times the runner-up's
+SAME_SIZE_RATIO = 1.15  # "about the same size": the largest is at most this many times the smallest
+MAX_COUNT = 6  # room counts a few views of the room can show: 0..MAX_COUNT
 
 
 def display(category: str) -> str:
     return "TV" if category == "tv" else category
+
+
+def the_in(category: str, room_name: str) -> str:
+    """How a choice names one object: "the TV in the master bedroom"."""
+    return f"the {display(category)} in the {room_name}"
 
 
 def plural(category: str) -> str:
@@ -35,8 +42,9 @@ def plural(category: str) -> str:
 class Draft:
     """A candidate question before its answer letter is fixed.
 
-    layout: "free" (truth and >= 3 distractors in any order), "binary" (two real options placed
-    among HM-EQA fillers) or "numeric" (four consecutive numbers in ascending order).
+    layout: "free" (truth and >= 3 real distractors in any order), "numeric" (four consecutive
+    numbers in ascending order) or "open" (asked only open: ``open_text`` / ``open_answer``).
+    Every multiple-choice question has four real options, exactly one of them true.
     visit_objects / visit_rooms: what the ground-truth path must reach (object ids / room ids);
     avoid_rooms: rooms the initial pose must not be in.
     """
@@ -93,6 +101,12 @@ class Priors:
     def p_room(self, room_type: str, category: str) -> float:
         n = self.rooms_of_type[room_type]
         return self.room_has[room_type, category] / n if n else 0.0
+
+    def count_shares(self, room_type: str, category: str) -> Counter:
+        """How many instances rooms of this type hold, zeros included: {n: rooms}."""
+        out = Counter(self.room_counts[room_type, category])
+        out[0] = self.rooms_of_type[room_type] - self.room_has[room_type, category]
+        return +out
 
     def p_house(self, category: str) -> float:
         return self.house_has[category] / self.houses if self.houses else 0.0

@@ -7,6 +7,9 @@ only asked when its answer varies across houses (e.g. a colour question needs a 
 most common colour has < 60 % of the instances), and distractors are drawn from what is plausible
 (other rooms where the object also occurs, categories that occur in that room type elsewhere).
 Every referred object is unique where the question names it (in its room, or in the house).
+Multiple-choice drafts have four real options, exactly one true; a house that cannot give a
+template four such options gets no question from it. Existence and state templates live in
+``templates_choice``, comparisons in ``templates_comparison``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import numpy as np
 
 from fasteqa.bench.question_facts import (
     MAX_COLOR_SHARE,
+    MAX_COUNT,
     MAX_PRIOR,
     Draft,
     HouseFacts,
@@ -27,7 +31,9 @@ from fasteqa.bench.question_facts import (
     share,
     top_share,
 )
+from fasteqa.bench.templates_choice import existence_drafts, state_drafts
 from fasteqa.bench.templates_comparison import comparison_drafts
+from fasteqa.types import RoomInfo
 
 
 def location_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
@@ -76,148 +82,11 @@ def location_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> lis
     return out
 
 
-def existence_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
-    out = []
-    cats = sorted({c for (_, c) in pri.room_has})
-    for room in f.rooms:
-        present = f.cats_in(room)
-        for cat in cats:
-            p = pri.p_room(room.type, cat)
-            if not 1 - MAX_PRIOR <= p <= MAX_PRIOR:
-                continue
-            yes = cat in present
-            objs = f.in_room.get((room.id, cat), []) if yes else []
-            d = display(cat)
-            text = pick(
-                rng,
-                [
-                    f"Is there a {d} in the {room.name}?",
-                    f"Does the {room.name} have a {d}?",
-                    f"Can you find a {d} in the {room.name}?",
-                ],
-            )
-            ids = tuple(o.id for o in objs)
-            out.append(
-                Draft(
-                    "existence",
-                    text,
-                    "Yes" if yes else "No",
-                    ("No" if yes else "Yes",),
-                    "binary",
-                    (cat,),
-                    (room.name,),
-                    ids,
-                    visit_objects=ids[:1],
-                    visit_rooms=() if yes else (room.id,),
-                    avoid_rooms=(room.id,),
-                    key=f"ex:{room.id}:{cat}",
-                )
-            )
-    for cat in sorted(pri.house_has):
-        if not 1 - MAX_PRIOR <= pri.p_house(cat) <= MAX_PRIOR:
-            continue
-        objs = f.in_house.get(cat, [])
-        d = display(cat)
-        text = pick(rng, [f"Is there a {d} anywhere in the house?", f"Does this house have a {d}?"])
-        ids = tuple(o.id for o in objs)
-        all_rooms = tuple(r.id for r in f.meta.rooms)
-        out.append(
-            Draft(
-                "existence",
-                text,
-                "Yes" if objs else "No",
-                ("No" if objs else "Yes",),
-                "binary",
-                (cat,),
-                tuple(sorted({f.room_name(o.room_id) for o in objs})),
-                ids,
-                visit_objects=ids[:1],
-                visit_rooms=() if objs else all_rooms,
-                avoid_rooms=tuple(sorted({o.room_id for o in objs})),
-                key=f"exh:{cat}",
-            )
-        )
-    return out
-
-
-OPPOSITE_STATE = {"on": "off", "off": "on", "open": "closed", "closed": "open"}
-
-
-def state_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
-    out = []
-    for room in f.rooms:
-        for cat in sorted(f.cats_in(room)):
-            objs = f.in_room[room.id, cat]
-            if len(objs) != 1 or not objs[0].state:
-                continue
-            o, states = objs[0], pri.states[cat]
-            if top_share(states) > MAX_PRIOR or len(states) < 2:
-                continue
-            other = OPPOSITE_STATE.get(o.state) or next(s for s, _ in states.most_common() if s != o.state)
-            a, b = (o.state, other) if rng.random() < 0.5 else (other, o.state)
-            d = display(cat)
-            text = pick(
-                rng,
-                [
-                    f"Is the {d} in the {room.name} {a} or {b}?",
-                    f"Is the {d} in the {room.name} currently {a} or {b}?",
-                    f"Was the {d} in the {room.name} left {a} or {b}?",
-                ],
-            )
-            out.append(
-                Draft(
-                    "state",
-                    text,
-                    o.state.capitalize(),
-                    (other.capitalize(),),
-                    "binary",
-                    (cat,),
-                    (room.name,),
-                    (o.id,),
-                    visit_objects=(o.id,),
-                    avoid_rooms=(room.id,),
-                    open_text=f"Is the {d} in the {room.name} {a} or {b}?",
-                    open_answer=o.state,
-                    key=f"st:{o.id}",
-                )
-            )
-    return out
-
-
 def identification_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
     out = []
-    all_cats = sorted({c for (_, c) in pri.room_has})
     for room in f.rooms:
         present = f.cats_in(room)
-        absent = [c for c in all_cats if c not in present and pri.p_room(room.type, c) > 0]
-        for cat in sorted(present):
-            if pri.p_room(room.type, cat) > MAX_PRIOR or len(absent) < 3:
-                continue
-            picks = [display(c) for c in rng.permutation(absent)[:3]]
-            text = pick(
-                rng,
-                [
-                    f"Which of these is in the {room.name}?",
-                    f"Which of the following can be found in the {room.name}?",
-                    f"What is in the {room.name}?",
-                ],
-            )
-            ids = tuple(o.id for o in f.in_room[room.id, cat])
-            out.append(
-                Draft(
-                    "identification",
-                    text,
-                    display(cat),
-                    tuple(picks),
-                    "free",
-                    (),
-                    (room.name,),
-                    ids,
-                    visit_objects=ids[:1],
-                    avoid_rooms=(room.id,),
-                    key=f"id:{room.id}:{cat}",
-                )
-            )
+        out += _color_identification(f, pri, room, present, rng)
         # "What is next to the X?": the nearest object, clearly nearer than the second nearest
         for cat in sorted(present):
             anchors = f.in_room[room.id, cat]
@@ -264,16 +133,73 @@ def identification_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) 
     return out
 
 
+def _color_identification(
+    f: HouseFacts, pri: Priors, room: RoomInfo, present: set[str], rng: np.random.Generator
+) -> list[Draft]:
+    """ "Which object in the den is red?": the only object of that colour in the room; the other
+    options are categories in the room none of whose instances has it, those most often of that
+    colour elsewhere first."""
+    out = []
+    objs = [o for o in f.meta.objects if o.room_id == room.id]
+    uncoloured = any(o.color is None for o in objs)  # a plant may look green or brown
+    by_color = Counter(o.color for o in objs if o.color)
+    for color, n in sorted(by_color.items()):
+        if n != 1 or (uncoloured and color in ("green", "brown")):
+            continue
+        (o,) = [x for x in objs if x.color == color]
+        others = [
+            c
+            for c in sorted(present - {o.category})
+            if all(x.color and x.color != color for x in f.in_room[room.id, c])
+        ]
+        others.sort(key=lambda c: (-share(pri.colors[c], color), c))
+        truth_share = share(pri.colors[o.category], color)
+        if len(others) < 3 or truth_share > share(pri.colors[others[0]], color) + 0.25:
+            continue  # the answer would follow from what colour such objects usually have
+        picked = [str(c) for c in rng.permutation(others[:5])[:3]]
+        text = pick(
+            rng,
+            [
+                f"Which object in the {room.name} is {color}?",
+                f"What is the {color} object in the {room.name}?",
+                f"Which of these in the {room.name} is {color}?",
+            ],
+        )
+        out.append(
+            Draft(
+                "identification",
+                text,
+                display(o.category),
+                tuple(display(c) for c in picked),
+                "free",
+                (o.category, *picked),
+                (room.name,),
+                (o.id,),
+                visit_objects=(o.id,),
+                avoid_rooms=(room.id,),
+                open_text=f"What is the {color} object in the {room.name}?",
+                open_answer=display(o.category),
+                key=f"idc:{room.id}:{color}",
+            )
+        )
+    return out
+
+
 def _count_ok(counts: Counter, n: int) -> bool:
     return sum(counts.values()) >= 2 and share(counts, n) <= MAX_PRIOR and top_share(counts) <= MAX_PRIOR
 
 
 def count_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
+    """Counts in one room, 0..MAX_COUNT: what a few views of the room can show. A category absent
+    from the room is asked when rooms of that type hold it elsewhere (the answer is 0)."""
     out = []
+    cats = sorted({c for (_, c) in pri.room_has})
     for room in f.rooms:
-        for cat in sorted(f.cats_in(room)):
-            objs = f.in_room[room.id, cat]
-            if not _count_ok(pri.room_counts[room.type, cat], len(objs)):
+        for cat in cats:
+            objs = f.in_room.get((room.id, cat), [])
+            if pri.p_room(room.type, cat) == 0 or len(objs) > MAX_COUNT:
+                continue
+            if not _count_ok(pri.count_shares(room.type, cat), len(objs)):
                 continue
             text = pick(
                 rng,
@@ -295,32 +221,13 @@ def count_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[D
                     (room.name,),
                     ids,
                     visit_objects=ids,
+                    visit_rooms=(room.id,),
                     avoid_rooms=(room.id,),
                     open_text=f"How many {plural(cat)} are in the {room.name}?",
                     open_answer=str(len(objs)),
                     key=f"ct:{room.id}:{cat}",
                 )
             )
-    for cat, objs in f.in_house.items():
-        if len(objs) < 2 or not _count_ok(pri.house_counts[cat], len(objs)) or len(objs) > 8:
-            continue
-        ids = tuple(o.id for o in objs)
-        rooms = tuple(sorted({f.room_name(o.room_id) for o in objs}))
-        out.append(
-            Draft(
-                "count",
-                f"How many {plural(cat)} are there in the house?",
-                str(len(objs)),
-                (),
-                "numeric",
-                (cat,),
-                rooms,
-                ids,
-                visit_objects=ids,
-                avoid_rooms=tuple(sorted({o.room_id for o in objs})),
-                key=f"cth:{cat}",
-            )
-        )
     return out
 
 

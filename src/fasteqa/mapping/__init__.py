@@ -4,8 +4,15 @@ Arrays in, arrays out: this package imports only numpy, scipy, numba and scikit-
 simulator or perception). ``Mapper`` is the facade the agent uses.
 """
 
-from fasteqa.mapping.config import MappingConfig
-from fasteqa.mapping.mapper import Frontier, Mapper, Maps2D, Path
-from fasteqa.mapping.tsdf import TSDFVolume
+import os
+
+# numba's OpenMP workers otherwise spin after every parallel kernel and steal the CPU from the
+# numpy / scipy work that follows (on 2 busy cores: 16 ms instead of 3.6 ms per 640x480 frame).
+# A default only: it takes effect if OpenMP is not loaded yet, and a user's setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+from fasteqa.mapping.config import MappingConfig  # noqa: E402
+from fasteqa.mapping.mapper import Frontier, Mapper, Maps2D, Path  # noqa: E402
+from fasteqa.mapping.tsdf import TSDFVolume  # noqa: E402
 
 __all__ = ["Frontier", "Mapper", "MappingConfig", "Maps2D", "Path", "TSDFVolume"]

@@ -37,7 +37,7 @@ class MappingConfig:
     """Observed surfaces between floor_clearance_m and this height make a cell occupied."""
     floor_margin_m: float = 0.2
     """The volume extends this far below the floor so that the floor surface is inside it."""
-    agent_radius_m: float = 0.18
+    agent_radius_m: float = 0.3
     """Cells closer than this to a non-free cell are not "safe" (planning avoids them)."""
     init_clearance_m: float = 0.5
     """Radius of the disc around the first agent position that counts as free (the agent's own
@@ -112,7 +112,12 @@ class MappingConfig:
         check_positive("mapping.doorway_max_depth_m", self.doorway_max_depth_m)
         check_range("mapping.doorway_min_width_m", self.doorway_min_width_m, 0.0, 2 * self.doorway_delta_m)
         if self.lintel_band_m is not None:
-            lo, hi = self.lintel_band_m
+            try:
+                lo, hi = (float(v) for v in self.lintel_band_m)
+            except (TypeError, ValueError) as e:
+                raise ConfigError("mapping.lintel_band_m must be (min, max) or None, "
+                                  f"got {self.lintel_band_m!r}") from e
+            object.__setattr__(self, "lintel_band_m", (lo, hi))  # JSON configs give a list
             if not 0 < lo < hi:
                 raise ConfigError("mapping.lintel_band_m must be (min, max) with 0 < min < max, "
                                   f"got {self.lintel_band_m!r}")

@@ -286,9 +286,13 @@ class Mapper:
 
     def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> Path | None:
         """Shortest 8-connected path on the reachable cells (safe ones preferred) from the start to
-        the reachable cell nearest the goal; None when there is none."""
+        the safe (else reachable) cell nearest the goal; None when there is none. The first
+        waypoint is ``start_xy`` itself."""
         cfg = self.config
-        start = self._snap_cell(self.to_cell(start_xy))
+        # The start stays on the agent's own cell when it is reachable (snapping it to a safe cell
+        # could put a wall between the agent and the first waypoint).
+        r = int(math.ceil(cfg.snap_radius_m / cfg.voxel_size_m))
+        start = nearest_true(self.maps.reachable, self.to_cell(start_xy), r)
         goal = self._snap_cell(self.to_cell(goal_xy))
         if start is None or goal is None:
             return None

@@ -64,7 +64,9 @@ class Usage:
     completion_tokens: Counter = field(default_factory=Counter)
     cached: Counter = field(default_factory=Counter)
 
-    def add(self, role: str, prompt_tokens: int = 0, completion_tokens: int = 0, cached: bool = False) -> None:
+    def add(
+        self, role: str, prompt_tokens: int = 0, completion_tokens: int = 0, cached: bool = False
+    ) -> None:
         self.calls[role] += 1
         self.prompt_tokens[role] += prompt_tokens
         self.completion_tokens[role] += completion_tokens
@@ -153,9 +155,7 @@ class Reasoner(Protocol):
 
 @runtime_checkable
 class Judge(Protocol):
-    def score(
-        self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()
-    ) -> int:
+    def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
         """LLM-Match rating σ in 1..5 (1 = different, 5 = matches the answer)."""
         ...
 

@@ -3,11 +3,14 @@
 A question is tokenised, then scanned left to right for the longest object or room phrase at each
 position (``vocabulary.py``: synonyms and plural forms). Object mentions become targets; a room
 mention right before an object ("living room TV") or linked after it by "in/of/at the" ("the bed
-in the master bedroom") is the target's room qualifier. Rooms R are the room types mentioned, then
-the rooms the targets imply (toilet -> bathroom), restricted to the room vocabulary. The question
-type comes from a small set of ordered patterns. When the question names no known object, the
-room mentioned becomes the target, then objects named in the choices, then the noun phrase after
-the first determiner ("the banjo").
+in the master bedroom") is the target's room qualifier. In a "which" question whose choices offer
+objects ("Which lamp is on?" / "the lamp in the den", "Which of these is in the den?" / "lamp"),
+the offered objects are targets too, qualified by their own room or the question's only room:
+they are what the agent must look at. Rooms R are the room types mentioned, then the rooms of
+the targets' qualifiers, or the rooms unqualified targets imply (toilet -> bathroom), restricted
+to the room vocabulary. The question type comes from a small set of ordered patterns. When the
+question names no known object, the room mentioned becomes the target, then objects named in the
+choices, then the noun phrase after the first determiner ("the banjo").
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ _COMPARISON = re.compile(
     r"\b(bigger|larger|smaller|taller|shorter|wider|narrower|longer|heavier|higher|lower)\b.*\bthan\b"
     r"|\bsame (colou?r|size|shape|material|height)\b|\bdifferent colou?rs?\b|\bcompared? (to|with)\b"
     r"|\bwhich (one )?is (bigger|larger|smaller|taller|shorter|wider)\b"
+    r"|\b(biggest|largest|smallest|tallest|shortest|widest|longest)\b|\bmatch(es)? the colou?r\b"
 )
 _COUNT = re.compile(r"\bhow many\b|\bnumber of\b|\bcount\b|\bhow much\b")
 _ATTRIBUTE = re.compile(
@@ -55,6 +59,11 @@ _LOCATION = re.compile(r"^\W*where\b|\b(which|what) room\b|\bin which\b|\bwhere 
 _STATE_PHRASE = re.compile(
     r"\bon or off\b|\boff or on\b|\bopen or closed\b|\bclosed or open\b|\bturned (on|off)\b"
     r"|\bswitched (on|off)\b|\bplugged in\b|\b(left|still) (on|off|open)\s*\??$"
+)
+# "Which lamp is on?", "In the den, which of these ...": the choices offered are what to look at.
+_WHICH_QUESTION = re.compile(r"^(in (the )?(\w+ ){1,3})?which\b")
+_WHICH_STATE = re.compile(
+    r"^which\b.*\b(is|are|was|were)( (switched|turned|left))? (on|off|open|closed)( if any)?$"
 )
 _EXISTENCE = re.compile(r"^\W*(is|are) there\b|\b(do|does) (i|we|you|the house) have\b|\bis there any\b")
 _IDENTIFICATION = re.compile(r"^\W*(what|which|who)\b|\bwhat (is|are|did)\b|\bwhich\b")
@@ -217,7 +226,7 @@ def is_placeholder_choice(choice: str) -> bool:
 class LexicalParser:
     """``QuestionParser`` from vocabulary look-up; deterministic and model-free."""
 
-    def __init__(self, room_vocabulary: Sequence[str] = DEFAULT_ROOM_VOCABULARY, max_targets: int = 4):
+    def __init__(self, room_vocabulary: Sequence[str] = DEFAULT_ROOM_VOCABULARY, max_targets: int = 5):
         self.lexicon = Lexicon(room_vocabulary)
         self.max_targets = max_targets
 
@@ -225,6 +234,11 @@ class LexicalParser:
         tokens = tokenize(question)
         mentions = self.lexicon.mentions(tokens)
         targets = self._targets(tokens, mentions)
+        options = [t for t in self._option_targets(tokens, mentions, choices) if t is not None]
+        if options:  # "Which lamp is on?": the lamps offered are the things to look at
+            offered = {t.name for t in options}
+            targets = [t for t in targets if t.room is not None or t.name not in offered]
+            targets = list(dict.fromkeys([*targets, *options]))
         if not targets:
             targets = [Target(m.phrase) for m in mentions if m.kind == "room"][:1]
         if not targets and choices:
@@ -239,9 +253,40 @@ class LexicalParser:
         if not targets:
             phrase = _noun_phrase(tokens)
             targets = [Target(phrase)] if phrase else []
-        rooms = self._rooms(mentions, targets)
+        rooms = self._rooms(mentions, targets[: self.max_targets])
         qtype = classify_question(question, choices, len(targets))
         return ParsedQuestion(tuple(targets[: self.max_targets]), tuple(rooms), qtype, "lexical")
+
+    def option_targets(self, question: str, choices: Sequence[str] | None) -> list[Target | None]:
+        """One entry per choice: the object it offers, qualified by its room ("the lamp in the
+        den") or else by the question's only room ("Which of these is in the den?" / "lamp"),
+        when the question asks which of the offered objects answers it ("which ..." with at
+        least two choices naming objects); None for the other choices (and for every choice of
+        other questions)."""
+        tokens = tokenize(question)
+        return self._option_targets(tokens, self.lexicon.mentions(tokens), choices)
+
+    def _option_targets(
+        self, tokens: Sequence[str], mentions: list[Mention], choices: Sequence[str] | None
+    ) -> list[Target | None]:
+        if not choices:
+            return []
+        if not _WHICH_QUESTION.match(" ".join(tokens)):
+            return [None] * len(choices)
+        rooms = {m.phrase for m in mentions if m.kind == "room"}
+        only_room = next(iter(rooms)) if len(rooms) == 1 else None
+        out: list[Target | None] = []
+        for c in choices:
+            found = (
+                []
+                if is_placeholder_choice(c)
+                else self._targets(tokenize(c), self.lexicon.mentions(tokenize(c)))
+            )
+            t = found[0] if found else None
+            if t is not None and t.room is None and only_room is not None:
+                t = Target(t.name, only_room)
+            out.append(t)
+        return out if sum(t is not None for t in out) >= 2 else [None] * len(choices)
 
     def _targets(self, tokens: Sequence[str], mentions: list[Mention]) -> list[Target]:
         out: list[Target] = []
@@ -264,6 +309,8 @@ class LexicalParser:
                 bucket.append(t)
         targets = out or weak
         targets += [t for t in _anaphora(tokens, mentions, targets) if t not in targets]
+        qualified = {t.name for t in targets if t.room}  # "which bed ...: the one in the den, ..."
+        targets = [t for t in targets if t.room or t.name not in qualified]
         room_phrases = {m.phrase for m in mentions if m.kind == "room"}
         if len(room_phrases) == 1:  # "In the den, are the sofa and the armchair the same colour?"
             (only,) = room_phrases
@@ -276,8 +323,11 @@ class LexicalParser:
         for m in mentions:
             if m.kind == "room" and m.canonical in vocab and m.canonical not in rooms:
                 rooms.append(m.canonical)
-        for t in targets:
-            implied = V.IMPLIED_ROOMS.get(self.lexicon.canonical_object(t.name) or t.name)
+        for t in targets:  # the room a target is qualified by, else the room its object implies
+            if t.room:
+                implied = self.lexicon.room_type(t.room)
+            else:
+                implied = V.IMPLIED_ROOMS.get(self.lexicon.canonical_object(t.name) or t.name)
             if implied and implied in vocab and implied not in rooms:
                 rooms.append(implied)
         return rooms
@@ -332,7 +382,7 @@ def classify_question(question: str, choices: Sequence[str] | None = None, n_tar
     if _EXISTENCE.search(text) and tokens[0] not in ("what", "which", "who"):
         return "existence"
     ends_in_state = tokens[-1] in V.STATES or tokens[-1] in V.STATE_SYNONYMS
-    if (yes_no_question and ends_in_state) or _STATE_PHRASE.search(text):
+    if (yes_no_question and ends_in_state) or _STATE_PHRASE.search(text) or _WHICH_STATE.search(text):
         return "state"
     if yes_no_question:
         return "existence"

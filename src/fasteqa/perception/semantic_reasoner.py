@@ -6,7 +6,8 @@ colour, state, room, size) come from the scene's object table. Objects never see
 the reasoner, so success measures exploration and memory.
 
 Multiple choice: every choice is scored against the evidence by question type and the best wins
-(ties: the earlier choice). Without usable evidence the answer is the least-committal choice (a
+(ties: the earlier choice); when the choices offer objects to look at ("Which lamp is on?"), each
+is scored by what the memory shows of it (``semantic_options``). Without usable evidence the answer is the least-committal choice (a
 "no"/"none"/"nothing" choice if there is one, else the first real choice), deterministically.
 Open questions get a short phrase. The reasoning text lists the views checked and what was seen.
 """
@@ -16,12 +17,12 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.lexical import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
-from fasteqa.perception.semantic_scene import Evidence, Sighting
+from fasteqa.perception.semantic_options import answer_options
+from fasteqa.perception.semantic_scene import Evidence, Sighting, Verdict
 from fasteqa.types import (
     AnswerResult,
     MemoryItem,
@@ -40,17 +41,6 @@ _NEAR = re.compile(r"\b(next to|near|beside|by|close to|around|on|under|above|be
 # Things that lie under or around everything: never the answer to "what is next to X".
 _FLAT = frozenset({"rug", "wall", "floor", "ceiling", "door", "window"})
 _NONCOMMITTAL = ("none", "nothing", "neither", "unknown", "not sure", "no")
-
-
-@dataclass
-class Verdict:
-    """Scores per choice index (None = no usable evidence), the open phrase, and whether the
-    evidence suffices to stop."""
-
-    scores: dict[int, float] | None = None
-    phrase: str | None = None
-    confident: bool = False
-    notes: list[str] = field(default_factory=list)
 
 
 class SemanticReasoner:
@@ -96,6 +86,11 @@ class SemanticReasoner:
         cfg = self.backend.config
         ev = Evidence(scene, observations, cfg.min_object_fraction, cfg.min_room_fraction)
         real = [(i, c) for i, c in enumerate(question.choices or ()) if not is_placeholder_choice(c)]
+        offered = self.backend.parser.option_targets(question.question, question.choices)
+        options = {i: t for i, t in enumerate(offered) if t is not None}
+        if options:  # "Which lamp is on?": each offered object is looked at
+            lex = self.backend.parser.lexicon
+            return ev, answer_options(lex, ev, parsed, question.question, real, options)
         qtype = self._effective_type(parsed.question_type, real)
         handler = getattr(self, f"_{qtype}", self._other)
         verdict = handler(ev, parsed, question.question, real) if parsed.targets else Verdict()
@@ -109,8 +104,8 @@ class SemanticReasoner:
         never stops early (any unexplored room may hold more)."""
         need = self.backend.config.min_distinct_views
         checked = ev.views_of_room(target.room) if target.room else len(ev.views)
-        if qtype == "count":
-            verdict.confident = verdict.confident and target.room is not None and checked >= need
+        if qtype == "count":  # a room checked from several views: what was seen is the count, 0 too
+            verdict.confident = target.room is not None and checked >= need
         elif target.room is not None and checked >= need:
             verdict.confident = True  # the room was checked from several views: seen or not
         else:
@@ -181,12 +176,13 @@ class SemanticReasoner:
         if room is None:
             return 0.0
         words = " ".join(tokenize(choice))
-        if re.search(rf"\b{re.escape(' '.join(tokenize(room.name)))}\b", words):
+        name = " ".join(tokenize(room.name))
+        mentioned = [m for m in self.backend.parser.lexicon.mentions(words.split()) if m.kind == "room"]
+        if any(m.phrase == name for m in mentioned):  # "guest bathroom" is not "bathroom"
             return 2.0
-        for m in self.backend.parser.lexicon.mentions(words.split()):
-            if m.kind == "room" and self.backend.scene.room_matches(m.phrase, room.id):
-                return 1.0
-        return 0.0
+        if not mentioned and re.search(rf"\b{re.escape(name)}\b", words):  # outside the vocabulary
+            return 2.0
+        return 1.0 if any(self.backend.scene.room_matches(m.phrase, room.id) for m in mentioned) else 0.0
 
     def _names_category(self, choice: str, sighting: Sighting) -> bool:
         lex = self.backend.parser.lexicon
@@ -221,6 +217,8 @@ class SemanticReasoner:
         scores = self._polarity_scores(real, truth)
         if scores is None and real:
             return self._other(ev, parsed, text, real)
+        if truth and scores:  # "Yes, in the bathroom" / "Yes, in the guest bathroom": where it was seen
+            scores = {i: 1.0 + self._room_score(c, seen[0].room) for i, c in real if i in scores}
         note = f"A {parsed.targets[0].text} was {'seen' if truth else 'not seen'}."
         return Verdict(scores, "yes" if truth else "no", truth, [note])
 
@@ -299,7 +297,10 @@ class SemanticReasoner:
                 closeness[s.info.id] = 1.0 / (1.0 + d)
         elif rooms:
             rooms_mode = True
+            colors = set(lex.colors(text))  # "What is the red object in the den?"
             for s in ev.sightings.values():
+                if colors and not (s.info.color and colors & set(lex.colors(s.info.color))):
+                    continue
                 if any(scene.room_matches(r, s.info.room_id) for r in rooms):
                     candidates.append(s)
                     closeness[s.info.id] = min(s.best_fraction * 10.0, 1.0)

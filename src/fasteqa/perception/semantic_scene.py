@@ -141,6 +141,17 @@ def saturate(fraction: float, f0: float) -> float:
 
 
 @dataclass
+class Verdict:
+    """What the reasoner concludes: scores per choice index (None = no usable evidence), the open
+    phrase, whether the evidence suffices to stop, and notes for the reasoning text."""
+
+    scores: dict[int, float] | None = None
+    phrase: str | None = None
+    confident: bool = False
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
 class Sighting:
     """An object seen in at least one memory view with enough pixels."""
 

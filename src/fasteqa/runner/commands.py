@@ -63,17 +63,25 @@ def _print_summary(summary: dict[str, Any], out_dir: Path) -> None:
     _out(f"report: {out_dir / 'report.html'}")
 
 
+def _simulator_line(sim: Any) -> str:
+    return f"simulator {sim.kind}" + (f" (HM3D folder {sim.hm3d_root})" if sim.hm3d_root else "")
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
-    from fasteqa.bench import load_benchmark
+    from fasteqa.bench import load_benchmark, parse_spec
     from fasteqa.evaluate import plan_evaluation, run_evaluation
+    from fasteqa.runner.simulators import resolve_simulator
 
     config = resolve_config(args)
     options = _eval_options(args)
+    kind, _ = parse_spec(args.benchmark)
+    sim = resolve_simulator(kind, args.sim, args.hm3d_root, what=args.benchmark)
     questions = load_benchmark(args.benchmark)
     out = Path(args.out)
     if args.dry_run:
-        plan = plan_evaluation(args.benchmark, out, config, options, questions=questions)
+        plan = plan_evaluation(args.benchmark, out, config, options, questions=questions, simulator=sim)
         _out(_dump_config(config))
+        _out(_simulator_line(sim))
         _out(
             f"benchmark {args.benchmark}: {len(questions)} questions, {plan.n_questions} selected, "
             f"{plan.n_episodes} episodes ({plan.n_done} already in {out}, "
@@ -83,7 +91,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
             _out(f"{out} holds a run with another configuration ({plan.conflict}): needs --force")
         return 0
     outcome = run_evaluation(
-        args.benchmark, out, config, options, progress=progress_for(args, 0, "eval"), questions=questions
+        args.benchmark,
+        out,
+        config,
+        options,
+        progress=progress_for(args, 0, "eval"),
+        questions=questions,
+        simulator=sim,
     )
     _print_summary(outcome.summary, out)
     return 0
@@ -105,9 +119,16 @@ def _parse_start(text: str | None):
 
 def cmd_run(args: argparse.Namespace) -> int:
     from fasteqa.evaluate import EvalOptions, run_evaluation
+    from fasteqa.runner.simulators import resolve_simulator
     from fasteqa.types import Question
 
     config = resolve_config(args)
+    scene = args.scene.strip()
+    # habitat:SCENE, or a bare HM3D scene id with --sim habitat; everything else is procedural.
+    habitat_scene = scene.startswith("habitat:") or (args.sim == "habitat" and ":" not in scene)
+    sim = resolve_simulator(
+        "habitat" if habitat_scene else "procedural", args.sim, args.hm3d_root, what=f"scene {scene}"
+    )
     choices = tuple(c.strip() for c in args.choices.split("|")) if args.choices else None
     if choices is not None and (len(choices) < 2 or not all(choices)):
         raise ConfigError(
@@ -123,7 +144,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         answer = letter
     question = Question(
         question_id="question",
-        scene_id=args.scene,
+        scene_id=sim.scene_spec(scene),
         question=args.question,
         choices=choices,
         answer=answer,
@@ -132,11 +153,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     out = Path(args.out or f"runs/run-{timestamp()}")
     if args.dry_run:
+        from fasteqa.runner.simulators import check_scenes
+
+        check_scenes(sim, [question])
         _out(_dump_config(config))
-        _out(f"would answer {args.question!r} in {args.scene} into {out}")
+        _out(_simulator_line(sim))
+        _out(f"would answer {args.question!r} in {question.scene_id} into {out}")
         return 0
     spec = json.dumps(
-        {"scene": args.scene, "question": args.question, "choices": choices, "start": args.start}
+        {"scene": question.scene_id, "question": args.question, "choices": choices, "start": args.start}
     )
     outcome = run_evaluation(
         f"question:{spec}",
@@ -145,6 +170,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         EvalOptions(),
         questions=[question],
         progress=progress_for(args, 1, "run"),
+        simulator=sim,
     )
     row = outcome.rows[0]
     if row.get("error"):

@@ -1,8 +1,10 @@
 """One episode, worker side: build (or reuse) the simulator, perception and agent, run the
 question, and turn the ``EpisodeResult`` into a results.jsonl row (DESIGN §4.4).
 
-A worker process keeps its last simulator (a house and its GL context are costly to build) and
-its perception bundle (models are costly to load) between episodes. Any exception inside an
+A worker process keeps its last simulator (a house and its GL context, or an HM3D scene, are costly
+to build) and its perception bundle (models are costly to load) between episodes. In habitat the
+agent is placed at each question's start (``fasteqa.runner.simulators.place_agent``), so questions
+of one scene on different storeys share the simulator. Any exception inside an
 episode becomes the row's ``error``; the traceback is saved in the episode folder.
 """
 
@@ -21,7 +23,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fasteqa.errors import ConfigError
+from fasteqa.errors import ConfigError, SceneError
+from fasteqa.runner.simulators import SimulatorChoice, missing_start, place_agent
 from fasteqa.types import EpisodeResult, Question
 
 DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
@@ -33,8 +36,9 @@ class Components:
     """How a worker builds what an episode needs. ``default_components`` is the real thing; other
     simulator backends or test doubles provide their own through ``EvalOptions.components``."""
 
-    make_simulator: Callable[[str, Any], Any]
-    """(scene_id, FastEQAConfig) -> Simulator."""
+    make_simulator: Callable[..., Any]
+    """(scene_id, FastEQAConfig, **options) -> Simulator. scene_id is a ``make_simulator`` id
+    ("procedural:SEED", "habitat:SCENE"); habitat scenes get ``hm3d_root=`` as an option."""
     build_perception: Callable[[Any], Any]
     """FastEQAConfig -> Perception."""
     build_agent: Callable[[Any, Any], Any]
@@ -47,8 +51,8 @@ def default_components() -> Components:
     from fasteqa.perception.factory import build_perception
     from fasteqa.sim import make_simulator
 
-    def sim(scene_id: str, config: Any) -> Any:
-        return make_simulator(scene_id, camera=config.camera, house=config.house)
+    def sim(scene_id: str, config: Any, **options: Any) -> Any:
+        return make_simulator(scene_id, camera=config.camera, house=config.house, **options)
 
     return Components(sim, lambda config: build_perception(config.perception), build_agent)
 
@@ -67,6 +71,8 @@ class EpisodeTask:
     components: str = DEFAULT_COMPONENTS
     judge_cache: str | None = None
     """JSONL cache of open-answer judgments (``fasteqa.bench.judge.JudgeCache``), None: no cache."""
+    simulator: SimulatorChoice = SimulatorChoice()
+    """Which simulator loads the question's scene (procedural houses or habitat-sim on HM3D)."""
 
     @property
     def label(self) -> str:
@@ -95,9 +101,15 @@ def _resolve(spec: str) -> Components:
     return _CACHE[spec]
 
 
-def _simulator(comp: Components, scene_id: str, config: Any) -> Any:
+def _simulator(comp: Components, scene_id: str, config: Any, options: dict[str, Any] | None = None) -> Any:
+    options = options or {}
     key = json.dumps(
-        [scene_id, _as_dict(getattr(config, "camera", None)), _as_dict(getattr(config, "house", None))],
+        [
+            scene_id,
+            _as_dict(getattr(config, "camera", None)),
+            _as_dict(getattr(config, "house", None)),
+            options,
+        ],
         sort_keys=True,
         default=str,
     )
@@ -112,7 +124,7 @@ def _simulator(comp: Components, scene_id: str, config: Any) -> Any:
             warnings.warn(
                 f"closing the simulator of {cached[0][:60]} failed: {e!r}", RuntimeWarning, stacklevel=2
             )
-    sim = comp.make_simulator(scene_id, config)
+    sim = comp.make_simulator(scene_id, config, **options)
     _CACHE["sim"] = (key, sim)
     return sim
 
@@ -150,22 +162,29 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
     try:
         comp = _resolve(task.components)
         config = dataclasses.replace(task.config, seed=task.seed)
-        sim = _simulator(comp, task.question.scene_id, config)
+        choice, question = task.simulator, task.question
+        reason = missing_start(question) if choice.kind == "habitat" else None
+        if reason is not None:
+            raise SceneError(reason)
+        sim = _simulator(comp, choice.scene_spec(question.scene_id), config, choice.simulator_kwargs())
+        question = place_agent(sim, question)  # habitat: the question's start and storey
         perception = _perception(comp, config)
         agent = comp.build_agent(config, perception)
         observers: list[Any] = []
         if task.episode_dir is not None:
             from fasteqa.report.recorder import EpisodeRecorder
 
-            recorder = EpisodeRecorder(Path(task.episode_dir), sim.metadata, task.question)
+            recorder = EpisodeRecorder(Path(task.episode_dir), sim.metadata, question)
             observers.append(recorder)
         if step_sink is not None:
             budget = max(1, int(math.sqrt(max(sim.navigable_area_m2, 0.0)) * 3))
             observers.append(_StepReporter(task.label, budget, step_sink))
         usage_before = _usage(perception)
-        result = agent.run(sim, task.question, _Tee(observers) if observers else None)
+        result = agent.run(sim, question, _Tee(observers) if observers else None)
         usage = _usage_delta(_usage(perception), usage_before)
         row = build_row(task, result, usage, time.perf_counter() - t0)
+        floor = getattr(sim, "floor_height_m", None)  # habitat: the storey the episode ran on
+        row["floor_height_m"] = None if floor is None else round(float(floor), 4)
         row = judge_row(row, perception, config, task.judge_cache)
     except Exception as e:  # noqa: BLE001 - an episode's failure is recorded in its row
         row = error_row(task, e, time.perf_counter() - t0)
@@ -256,6 +275,7 @@ def _base_row(task: EpisodeTask) -> dict[str, Any]:
         "seed": task.seed,
         "benchmark": q.benchmark,
         "scene_id": q.scene_id,
+        "simulator": task.simulator.kind,
         "question": q.question,
         "category": q.category,
         "label": getattr(q, "label", None),
@@ -297,6 +317,7 @@ def build_row(
             "frames": len(result.steps),
             "first_evidence_step": result.first_evidence_step,
             "path_length_m": round(float(result.path_length_m), 4),
+            "start_pose": _pose_dict(result.steps[0].pose) if result.steps else None,
             "navigable_area_m2": result.navigable_area_m2,
             "stopped": result.stopped,
             "stop_reason": result.stop_reason,
@@ -314,6 +335,11 @@ def build_row(
         }
     )
     return row
+
+
+def _pose_dict(pose: Any) -> dict[str, float]:
+    """Where the agent started, our world frame: {x, y} metres, yaw radians."""
+    return {"x": round(float(pose.x), 4), "y": round(float(pose.y), 4), "yaw": round(float(pose.yaw_rad), 5)}
 
 
 def judge_row(row: dict[str, Any], perception: Any, config: Any, cache_path: str | None) -> dict[str, Any]:
@@ -341,6 +367,8 @@ def error_row(task: EpisodeTask, exc: BaseException, wall_time_s: float = 0.0) -
             "max_steps": None,
             "first_evidence_step": None,
             "path_length_m": None,
+            "start_pose": None,
+            "floor_height_m": None,
             "navigable_area_m2": None,
             "stopped": False,
             "stop_reason": "error",

@@ -28,7 +28,18 @@ REPORT_HTML = "report.html"
 EPISODES_DIR = "episodes"
 
 # config.json keys that must match for a rerun to resume the same run.
-IDENTITY_KEYS = ("benchmark", "config")
+IDENTITY_KEYS = ("benchmark", "config", "simulator")
+# What a config.json written before a key existed means by its absence.
+IDENTITY_DEFAULTS = {"simulator": "procedural"}
+
+
+def identity_difference(saved: Mapping[str, Any], run_config: Mapping[str, Any]) -> str | None:
+    """The first difference between a saved config.json and a new run's config in the keys that
+    make a run's identity (``IDENTITY_KEYS``), None when the new run may resume the saved one."""
+    return first_difference(
+        {k: saved.get(k, IDENTITY_DEFAULTS.get(k)) for k in IDENTITY_KEYS},
+        {k: _jsonable(run_config.get(k, IDENTITY_DEFAULTS.get(k))) for k in IDENTITY_KEYS},
+    )
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
@@ -219,9 +230,7 @@ def prepare(
             saved = json.loads(cfg_path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as e:
             raise DataFormatError(f"unreadable run config ({e})", str(cfg_path)) from e
-        diff = first_difference(
-            {k: saved.get(k) for k in IDENTITY_KEYS}, {k: _jsonable(run_config.get(k)) for k in IDENTITY_KEYS}
-        )
+        diff = identity_difference(saved, run_config)
         if diff and not force:
             raise ConfigError(
                 f"{out_dir} holds a run with a different configuration ({diff}); rerun the same "

@@ -89,7 +89,10 @@ def resolve_simulator(
             "pass --sim habitat --hm3d-root DIR"
         )
     if not hm3d and kind == "habitat":
-        raise ConfigError(f"{name} has procedural scenes: run it with --sim procedural (the default)")
+        raise ConfigError(
+            f"{name} is not an HM3D benchmark or scene, so --sim habitat cannot load it "
+            "(use --sim procedural, the default)"
+        )
     if kind == "procedural":
         if hm3d_root:
             raise ConfigError("--hm3d-root is only used with --sim habitat")
@@ -113,8 +116,13 @@ def missing_start(question: Question) -> str | None:
         return None
     if question.benchmark not in HM3D_BENCHMARKS:
         return None
-    hint = " (OpenEQA v0 gives none: use the a-eqa: questions, which do)" if question.benchmark == "open-eqa" else ""
-    return f"question {question.question_id!r} ({question.benchmark}) has no start pose in the benchmark file{hint}"
+    hint = ""
+    if question.benchmark == "open-eqa":
+        hint = " (OpenEQA v0 gives none: use the a-eqa: questions, which do)"
+    return (
+        f"question {question.question_id!r} ({question.benchmark}) has no start pose in the "
+        f"benchmark file{hint}"
+    )
 
 
 def check_scenes(choice: SimulatorChoice, questions: Iterable[Question]) -> None:
@@ -134,7 +142,9 @@ def check_scenes(choice: SimulatorChoice, questions: Iterable[Question]) -> None
         except SceneError as e:
             missing.append(e)
     if missing:
-        more = f" ({len(missing) - 1} more of the {len(unique)} scenes are missing too)" if len(missing) > 1 else ""
+        more = ""
+        if len(missing) > 1:
+            more = f" ({len(missing) - 1} more of the {len(unique)} scenes are missing too)"
         raise SceneError(f"{missing[0]}{more}") from missing[0]
     _import_habitat_sim()
 
