@@ -58,8 +58,9 @@ def report(policy: str, rows: list[dict]) -> None:
     sr_house = defaultdict(list)
     for r in mc:
         sr_house[r["scene_id"]].append(100.0 * bool(r["correct"]))
+    per_house_sr = mean_std([statistics.mean(v) for v in sr_house.values()])
     print(
-        f"{policy:<10} SR {sr:5.1f} (chance {ch:4.1f}; per house {mean_std([statistics.mean(v) for v in sr_house.values()])})"
+        f"{policy:<10} SR {sr:5.1f} (chance {ch:4.1f}; per house {per_house_sr})"
         f"  comparison SR {comp_sr:5.1f} (n={len(comp)})  evidence seen {len(seen)}/{len(with_evidence)}"
         f"  first-evidence step {mean_std([float(s['first_evidence_step']) for s in seen])}"
         f" (per-house means {mean_std(house_means)})  errors {sum(bool(r['error']) for r in rows)}"
@@ -78,14 +79,20 @@ def main() -> None:
 
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="fasteqa-accept-"))
     bench = out / "bench.jsonl"
-    write_jsonl(generate_benchmark(range(args.seed, args.seed + args.houses), args.per_house, rng_seed=0), bench)
+    write_jsonl(
+        generate_benchmark(range(args.seed, args.seed + args.houses), args.per_house, rng_seed=0), bench
+    )
     print(f"{args.houses} houses from seed {args.seed}, benchmark {bench}")
     for policy in args.policies.split(","):
         outcome = run_evaluation(
-            str(bench), out / policy, get_preset(policy),
+            str(bench),
+            out / policy,
+            get_preset(policy),
             EvalOptions(workers=args.workers, record=False, report=False, force=True),
         )
-        rows = [json.loads(line) for line in (out / policy / "results.jsonl").read_text().splitlines() if line]
+        rows = [
+            json.loads(line) for line in (out / policy / "results.jsonl").read_text().splitlines() if line
+        ]
         report(policy, rows)
         print(f"{'':<10} {outcome.wall_time_s:.0f} s wall")
 

@@ -62,8 +62,11 @@ def main() -> None:
         values = sorted(values)
         print(f"{stage:<12}{statistics.median(values):>10.2f}{values[int(0.9 * (len(values) - 1))]:>10.2f}")
     overhead.sort()
-    print(f"{'overhead':<12}{statistics.median(overhead):>10.2f}{overhead[int(0.9 * (len(overhead) - 1))]:>10.2f}"
-          "   (mapping + planning; target median <= 20 ms)")
+    p90 = overhead[int(0.9 * (len(overhead) - 1))]
+    print(
+        f"{'overhead':<12}{statistics.median(overhead):>10.2f}{p90:>10.2f}"
+        "   (mapping + planning; target median <= 20 ms)"
+    )
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ import pytest
 from fasteqa.bench import load_benchmark
 from fasteqa.bench.generator import generate_benchmark, write_jsonl
 from fasteqa.bench.gt_paths import NavField
-from fasteqa.bench.question_facts import MAX_COUNT, display, the_in
+from fasteqa.bench.question_facts import MAX_COUNT, Priors, covers, display, the_in
 from fasteqa.bench.templates_choice import NO_CHOICE, NONE_CHOICE
 from fasteqa.bench.templates_comparison import MEASURES, same_choice
 from fasteqa.errors import ConfigError
@@ -97,10 +97,12 @@ def _check_row(r, meta):
     in_room = [o for o in meta.objects if room is not None and o.room_id == room.id]
     if tpl == "loc":
         assert {names[o.room_id] for o in ev} == {ans}
+        assert not any(covers(r["targets"][0], o.category) for o in meta.objects)
         assert all(o.category == r["targets"][0] for o in ev)
         assert sum(o.category == r["targets"][0] for o in meta.objects) == len(ev)  # all of them
     elif tpl == "ct":
         assert int(ans) == sum(o.category == r["targets"][0] for o in in_room) == len(ev)
+        assert not any(covers(r["targets"][0], o.category) for o in in_room)  # no armchairs for "chairs"
     elif tpl == "co":
         assert ev[0].color == ans and ans not in others
     elif tpl == "wall":
@@ -108,8 +110,10 @@ def _check_row(r, meta):
     elif tpl == "exr":
         assert ev and all(display(o.category) == ans and o.room_id == room.id for o in ev)
         assert not any(display(o.category) in others for o in in_room)
+        assert not any(covers(c, display(o.category)) for c in others for o in in_room)  # "shelf"
     elif tpl == "exh":
         cat = r["targets"][0]
+        assert not any(covers(cat, o.category) for o in meta.objects)
         holders = {names[o.room_id] for o in meta.objects if o.category == cat}
         if ans == NO_CHOICE:
             assert not holders and not ev
@@ -170,20 +174,50 @@ def test_ground_truth_matches_the_house(bench50):
 
 
 def test_blind_baselines_near_chance(bench50):
-    rows, _ = bench50
+    rows, metas = bench50
     test = [r for r in rows if r["choices"]]
     # a fixed-letter guess and a uniform random guess
     for letter in "ABCD":
         acc = np.mean([r["answer"] == letter for r in test])
         assert abs(acc - 0.25) <= 0.05
     # the strongest prior we can build: the most frequent answer per template on other houses
-    train = generate_benchmark(range(100, 130), per_house=10, rng_seed=1)
+    priors = Priors()
+
+    def factory(seed):
+        sim = ProceduralSimulator(seed, assets="primitive")
+        priors.add(sim.metadata)
+        return sim
+
+    train = generate_benchmark(range(100, 130), per_house=10, rng_seed=1, sim_factory=factory)
     prior = defaultdict(Counter)
     for r in train:
         if r["choices"]:
             prior[r["template"]][_answer_text(r)] += 1
     hits = sum(max(r["choices"], key=lambda c: (prior[r["template"]][c], c)) == _answer_text(r) for r in test)
     assert abs(hits / len(test) - 0.25) <= 0.10, hits / len(test)
+    # and a guesser that knows which rooms hold which objects in other houses
+    room_hits = [_room_prior_guess(r, metas, priors) for r in test if r["template"] in ("loc", "exr", "exh")]
+    assert len(room_hits) >= 60 and np.mean(room_hits) <= 0.25 + 0.12, np.mean(room_hits)
+
+
+def _room_prior_guess(row, metas, priors):
+    """Whether the option that is most likely from the room priors alone is the answer."""
+    meta = metas[int(row["scene_id"].split(":")[1])]
+    kind = {r.name: r.type for r in meta.rooms}
+    category = {display(c): c for c in {o.category for o in meta.objects} | {c for _, c in priors.room_has}}
+    cat = row["targets"][0]
+    if row["template"] == "loc":
+        score = {c: priors.p_room(kind[c], cat) for c in row["choices"]}
+    elif row["template"] == "exr":
+        score = {c: priors.p_room(kind[row["rooms"][0]], category[c]) for c in row["choices"]}
+    else:
+        score = {
+            c: 1 - priors.p_house(cat)
+            if c == NO_CHOICE
+            else priors.p_room(kind[c[len("Yes, in the ") :]], cat)
+            for c in row["choices"]
+        }
+    return max(row["choices"], key=lambda c: (score[c], c)) == _answer_text(row)
 
 
 def test_deterministic_and_validated():

@@ -127,7 +127,9 @@ def test_jagged_wall_cells_are_not_doorways():
 
 def test_frontiers_on_a_half_explored_room(K):
     scene = grid_house(1, 1, room_size_m=6.0, furniture=False)
-    mapper = Mapper(scene.bounds)
+    # The reference code's explored rule (lower 40 % of rows, middle 50 % of columns), so that one
+    # look-around leaves the room half explored.
+    mapper = Mapper(scene.bounds, MappingConfig(explored_rows_fraction=0.4, explored_cols_fraction=0.5))
     maps = explore(mapper, scene, [(1.5, 3.0)], K)
     fronts = mapper.frontiers()
     assert fronts, "a half-explored room has frontiers"

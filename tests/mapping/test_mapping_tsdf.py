@@ -95,7 +95,7 @@ def test_explored_rule_uses_lower_middle_of_image(K):
     depth = scene.render_depth(T, K, H, W)
     full = TSDFVolume(scene.bounds, MappingConfig(explored_rows_fraction=1.0, explored_cols_fraction=1.0,
                                                    explored_max_depth_m=10.0))
-    ref = TSDFVolume(scene.bounds, MappingConfig())
+    ref = TSDFVolume(scene.bounds, MappingConfig(explored_rows_fraction=0.4, explored_cols_fraction=0.5))
     full.integrate(depth, K, T)
     ref.integrate(depth, K, T)
     assert ref.explored.sum() > 20

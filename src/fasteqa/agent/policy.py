@@ -86,13 +86,26 @@ class FrontierStrategy(Protocol):
         ...
 
 
+def leads_somewhere(
+    mapper: Mapper, frontier: Frontier, radius_m: float = 1.5, min_unexplored: float = 0.15
+) -> bool:
+    """Whether a goal still borders unexplored space: at least ``min_unexplored`` of the square of
+    half-side ``radius_m`` around it is unexplored. Doorway clusters found in rooms that have been
+    seen all round (furniture gaps, corridor pieces) fail this and are skipped."""
+    maps = mapper.maps
+    i, j = mapper.to_cell(frontier.center_xy)
+    r = max(1, int(round(radius_m / maps.voxel_size_m)))
+    patch = maps.explored[max(0, i - r) : i + r + 1, max(0, j - r) : j + r + 1]
+    return patch.size > 0 and float(1.0 - patch.mean()) >= min_unexplored
+
+
 class DoorwayFrontiers:
     """FAST-EQA's global relevance: narrow openings first, frontiers when none is left."""
 
     name = "doorways"
 
     def candidates(self, mapper: Mapper) -> list[Frontier]:
-        return mapper.doorways() + mapper.frontiers()
+        return [f for f in mapper.doorways() if leads_somewhere(mapper, f)] + mapper.frontiers()
 
 
 class PlainFrontiers:
@@ -122,6 +135,42 @@ def global_step(mapper: Mapper, strategy: FrontierStrategy, pose: Pose, max_step
             frontier_xy=frontier.center_xy,
         )
     return Action("done", "explored", note="no reachable doorway or frontier left")
+
+
+def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 4) -> Action | None:
+    """Fallback when no doorway or frontier is left: walk to the nearest sizeable patch of reachable
+    floor that borders space never observed at all (neither free nor occupied), or that was seen
+    from afar but never "explored". The explored rule marks whole columns, so occluded floor can
+    count as explored while still unknown; this keeps the leftover budget looking at new space."""
+    maps = mapper.maps
+    unknown = ~(maps.free | maps.occupied)
+    borders = ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool)) & maps.reachable
+    targets = (borders | (maps.free & ~maps.explored)) & maps.reachable
+    here = np.array(mapper.to_cell((pose.x, pose.y)))
+    targets[max(0, here[0] - 5) : here[0] + 6, max(0, here[1] - 5) : here[1] + 6] = (
+        False  # not where we stand
+    )
+    labels, n = ndimage.label(targets, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return None
+    sizes = np.bincount(labels.ravel())
+    best, best_d = None, math.inf
+    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
+        cells = np.argwhere(labels == k)
+        cell = cells[int(np.argmin(np.abs(cells - here).sum(axis=1)))]
+        d = float(np.abs(cell - here).sum())
+        if d < best_d and not mapper.is_visited(mapper.to_world((int(cell[0]), int(cell[1])))):
+            best, best_d = cell, d
+    if best is None:
+        return None
+    goal = mapper.to_world((int(best[0]), int(best[1])))
+    path = mapper.plan((pose.x, pose.y), goal)
+    if path is None or path.length_m < 0.3:
+        mapper.mark_visited(goal)
+        return None
+    return move_along(
+        path, max_step_m, "frontier", note=f"unseen space at ({goal[0]:.1f}, {goal[1]:.1f})", frontier_xy=goal
+    )
 
 
 # ----------------------------------------------------------------------------- local relevance
@@ -285,12 +334,16 @@ class FastEQAPolicy:
             if action is not None:
                 return action
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
+        if action.kind == "done":
+            action = unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
         if action.kind != "done":
             self._idle_turns = 0
         elif self._idle_turns < 4:
             # Nothing left in the map yet: look around once before calling the house explored.
             self._idle_turns += 1
-            return Action("turn", "look-around", turn_rad=math.pi / 2, note="no goal in the map; looking around")
+            return Action(
+                "turn", "look-around", turn_rad=math.pi / 2, note="no goal in the map; looking around"
+            )
         return action
 
 

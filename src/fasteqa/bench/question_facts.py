@@ -20,6 +20,18 @@ SAME_SIZE_RATIO = 1.15  # "about the same size": the largest is at most this man
 MAX_COUNT = 6  # room counts a few views of the room can show: 0..MAX_COUNT
 
 
+def covers(name: str, category: str) -> bool:
+    """Whether ``name`` also names the narrower ``category`` ("chair" an armchair, "shelf" a
+    bookshelf, "cabinet" a kitchen cabinet): a question asking for ``name`` where such objects
+    are has no single answer."""
+    return category != name and category.endswith(name)
+
+
+def related(a: str, b: str) -> bool:
+    """Whether either category's name covers the other (never two options of one question)."""
+    return covers(a, b) or covers(b, a)
+
+
 def display(category: str) -> str:
     return "TV" if category == "tv" else category
 
@@ -140,6 +152,14 @@ class HouseFacts:
 
     def cats_in(self, room: RoomInfo) -> set[str]:
         return {c for (rid, c), objs in self.in_room.items() if rid == room.id and objs}
+
+    def confusable_in_room(self, room: RoomInfo, category: str) -> bool:
+        """Whether the room holds a narrower kind that the name ``category`` also covers
+        (armchairs for "chair", bookshelves for "shelf")."""
+        return any(covers(category, c) for c in self.cats_in(room))
+
+    def confusable_in_house(self, category: str) -> bool:
+        return any(covers(category, c) for c, objs in self.in_house.items() if objs)
 
 
 def pick(rng: np.random.Generator, options: Sequence[str]) -> str:

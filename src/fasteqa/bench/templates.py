@@ -28,6 +28,7 @@ from fasteqa.bench.question_facts import (
     display,
     pick,
     plural,
+    related,
     share,
     top_share,
 )
@@ -35,21 +36,31 @@ from fasteqa.bench.templates_choice import existence_drafts, state_drafts
 from fasteqa.bench.templates_comparison import comparison_drafts
 from fasteqa.types import RoomInfo
 
+# The most plausible other room offered must be at least this likely (relative to the answer's
+# room) to hold such an object, judged from the priors alone.
+LOCATION_PLAUSIBLE = 0.5
+
 
 def location_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
     out = []
     named = {r.id for r in f.rooms}
     for cat, objs in f.in_house.items():
         room_ids = {o.room_id for o in objs}
-        if len(room_ids) != 1 or not room_ids <= named:
+        if len(room_ids) != 1 or not room_ids <= named or f.confusable_in_house(cat):
             continue  # every instance must be in the one room that answers the question
         truth_room = f.meta.room(objs[0].room_id)
         others = [r for r in f.rooms if r.id != truth_room.id]
+        others.sort(key=lambda r: (-pri.p_room(r.type, cat), r.id))  # the most plausible first
         plausible = [r.name for r in others if pri.p_room(r.type, cat) > 0]
-        if len(plausible) < 2 or len(others) < 3:
+        best_other = pri.p_room(others[0].type, cat) if others else 0.0
+        if (
+            len(plausible) < 2
+            or len(others) < 3
+            or best_other < LOCATION_PLAUSIBLE * pri.p_room(truth_room.type, cat)
+        ):
             continue  # the answer would follow from where such objects usually are
         rest = [r.name for r in others if r.name not in plausible]
-        picks = list(rng.permutation(plausible))[:3]
+        picks = list(rng.permutation(plausible[:4]))[:3]
         picks += list(rng.permutation(rest))[: 3 - len(picks)]
         d, verb = (display(cat), "is") if len(objs) == 1 else (plural(cat), "are")
         text = pick(
@@ -102,7 +113,9 @@ def identification_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) 
             if len(near) < 2 or near[0][0] > 1.5 or near[1][0] - near[0][0] < 0.5:
                 continue
             nb = near[0][1]
-            distract = [display(c) for c in sorted(present - {cat, nb.category, "rug"})]
+            distract = [
+                display(c) for c in sorted(present - {cat, nb.category, "rug"}) if not related(c, nb.category)
+            ]
             if len(distract) < 3:
                 continue
             picks = [str(x) for x in rng.permutation(distract)[:3]]
@@ -150,7 +163,7 @@ def _color_identification(
         others = [
             c
             for c in sorted(present - {o.category})
-            if all(x.color and x.color != color for x in f.in_room[room.id, c])
+            if all(x.color and x.color != color for x in f.in_room[room.id, c]) and not related(c, o.category)
         ]
         others.sort(key=lambda c: (-share(pri.colors[c], color), c))
         truth_share = share(pri.colors[o.category], color)
@@ -197,8 +210,8 @@ def count_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[D
     for room in f.rooms:
         for cat in cats:
             objs = f.in_room.get((room.id, cat), [])
-            if pri.p_room(room.type, cat) == 0 or len(objs) > MAX_COUNT:
-                continue
+            if pri.p_room(room.type, cat) == 0 or len(objs) > MAX_COUNT or f.confusable_in_room(room, cat):
+                continue  # "how many chairs" next to armchairs has no one answer
             if not _count_ok(pri.count_shares(room.type, cat), len(objs)):
                 continue
             text = pick(

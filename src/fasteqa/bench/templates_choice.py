@@ -33,6 +33,7 @@ NO_CHOICE = "No, there isn't one"
 NONE_CHOICE = "None of them"
 OPPOSITE_STATE = {"on": "off", "off": "on", "open": "closed", "closed": "open"}
 MAX_STATE_SETS = 6  # option sets tried per house and asked state
+PLAUSIBLE = 0.65  # distractors at least this likely (relative to the answer) from the priors alone
 
 
 def room_existence_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> list[Draft]:
@@ -40,12 +41,17 @@ def room_existence_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) 
     all_cats = sorted({c for (_, c) in pri.room_has})
     for room in f.rooms:
         present = f.cats_in(room)
-        absent = [c for c in all_cats if c not in present and pri.p_room(room.type, c) > 0]
+        absent = [
+            c
+            for c in all_cats
+            if c not in present and pri.p_room(room.type, c) > 0 and not f.confusable_in_room(room, c)
+        ]
         absent.sort(key=lambda c: (-pri.p_room(room.type, c), c))
         for cat in sorted(present):
-            if pri.p_room(room.type, cat) > MAX_PRIOR or len(absent) < 3:
-                continue
-            picked = [str(c) for c in rng.permutation(absent[:5])[:3]]  # the most plausible
+            p = pri.p_room(room.type, cat)
+            if p > MAX_PRIOR or len(absent) < 3 or pri.p_room(room.type, absent[1]) < PLAUSIBLE * p:
+                continue  # the answer would follow from what rooms of this type usually hold
+            picked = [str(c) for c in rng.permutation(absent[:4])[:3]]  # the most plausible
             text = pick(
                 rng,
                 [
@@ -82,12 +88,19 @@ def house_existence_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator)
         objs = f.in_house.get(cat, [])
         room_ids = {o.room_id for o in objs}
         named = {r.id for r in f.rooms}
-        if len(room_ids) > 1 or not room_ids <= named:
+        if len(room_ids) > 1 or not room_ids <= named or f.confusable_in_house(cat):
             continue  # "Yes, in the X" must name the one room that holds them all
-        plausible = [r.name for r in f.rooms if r.id not in room_ids and pri.p_room(r.type, cat) > 0]
-        if len(plausible) < (2 if objs else 3):
+        others = [r for r in f.rooms if r.id not in room_ids and pri.p_room(r.type, cat) > 0]
+        others.sort(key=lambda r: (-pri.p_room(r.type, cat), r.id))  # the most plausible first
+        n_rooms = 2 if objs else 3
+        if len(others) < n_rooms:
             continue
-        rooms = [str(r) for r in rng.permutation(plausible)[: 2 if objs else 3]]
+        if objs and pri.p_room(others[0].type, cat) < 0.5 * pri.p_room(
+            f.meta.room(objs[0].room_id).type, cat
+        ):
+            continue  # the answer would follow from where such objects usually are
+        rooms = [r.name for r in others[:n_rooms]]
+        rooms = [str(r) for r in rng.permutation(rooms)]
         choices = [f"Yes, in the {r}" for r in rooms]
         if objs:
             truth_room = f.room_name(objs[0].room_id)

@@ -26,6 +26,7 @@ from fasteqa.bench.question_facts import (
     Priors,
     display,
     pick,
+    related,
     the_in,
 )
 from fasteqa.types import ObjectInfo
@@ -136,12 +137,16 @@ def color_match_drafts(f: HouseFacts, pri: Priors, rng: np.random.Generator) -> 
         )
         for anchor in colored:
             others = [o for o in colored if o.id != anchor.id]
+            others = [o for o in others if not related(o.category, anchor.category)]
             same = [o for o in others if o.color == anchor.color]
             different = [o for o in others if o.color != anchor.color]
             for relation, hits, rest in (("same", same, different), ("different", different, same)):
                 if not hits or len(rest) < 3:
                     continue
                 truth = hits[int(rng.integers(len(hits)))]
+                rest = [o for o in rest if not related(o.category, truth.category)]
+                if len(rest) < 3:
+                    continue
                 picked = [rest[int(i)] for i in rng.permutation(len(rest))[:3]]
                 a = display(anchor.category)
                 if relation == "same":

@@ -25,10 +25,13 @@ class MappingConfig:
     """Depth beyond this is ignored when integrating (as are 0, NaN and inf)."""
     explored_max_depth_m: float = 3.5
     """A voxel counts as explored only when it lies closer than this to the camera (z-depth)."""
-    explored_rows_fraction: float = 0.4
-    """Only the lowest this fraction of image rows marks space as explored."""
-    explored_cols_fraction: float = 0.5
-    """Only the middle this fraction of image columns marks space as explored."""
+    explored_rows_fraction: float = 0.6
+    """Only the lowest this fraction of image rows marks space as explored. The reference code
+    uses 0.4 (with 0.5 of the columns); with one view per step that leaves unexplored pockets in
+    rooms already seen, and the agent spends its budget on them (benchmarks/agent_acceptance.py
+    measured about +12 success-rate points for 0.6 / 1.0 on procedural houses)."""
+    explored_cols_fraction: float = 1.0
+    """Only the middle this fraction of image columns marks space as explored (reference: 0.5)."""
     free_height_m: float = 0.4
     """Height of the slice on which free space is decided (and the height of the 2D maps)."""
     floor_clearance_m: float = 0.2

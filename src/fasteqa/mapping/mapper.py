@@ -152,7 +152,8 @@ class Mapper:
         self._doorways = None
         self._frontiers = None
 
-    def _is_visited(self, xy: tuple[float, float]) -> bool:
+    def is_visited(self, xy: tuple[float, float]) -> bool:
+        """Whether ``xy`` lies within visited_radius_m of a place passed to ``mark_visited``."""
         r = self.config.visited_radius_m
         return any(math.dist(xy, p) < r for p in self._visited)
 
@@ -205,7 +206,7 @@ class Mapper:
             xy = self.to_world(centre)
             # A cell can be a gap along both axes: keep one cluster per opening.
             duplicate = any(math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out)
-            if duplicate or self._is_visited(xy):
+            if duplicate or self.is_visited(xy):
                 continue
             span_m = float((c.max(axis=0) - c.min(axis=0) + 1).max()) * cfg.voxel_size_m
             score = doorway_score(len(c), max_size, span_m, patch_fraction(m.explored, centre),
@@ -266,7 +267,7 @@ class Mapper:
             if centre is None:
                 continue
             xy = self.to_world(centre)
-            if not self._is_visited(xy):
+            if not self.is_visited(xy):
                 items.append((c, xy, math.dist(xy, agent)))
         if not items:
             return []

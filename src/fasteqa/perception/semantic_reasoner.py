@@ -7,8 +7,9 @@ the reasoner, so success measures exploration and memory.
 
 Multiple choice: every choice is scored against the evidence by question type and the best wins
 (ties: the earlier choice); when the choices offer objects to look at ("Which lamp is on?"), each
-is scored by what the memory shows of it (``semantic_options``). Without usable evidence the answer is the least-committal choice (a
-"no"/"none"/"nothing" choice if there is one, else the first real choice), deterministically.
+is scored by what the memory shows of it (``semantic_options``). Without usable evidence the
+answer is the least-committal choice (a "no"/"none"/"nothing" choice if there is one, else the
+first real choice), deterministically.
 Open questions get a short phrase. The reasoning text lists the views checked and what was seen.
 """
 

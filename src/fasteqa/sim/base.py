@@ -121,16 +121,18 @@ def check_observation(obs: Observation, camera: CameraConfig, metadata: SceneMet
     _require(np.allclose(R @ R.T, np.eye(3), atol=1e-5) and np.linalg.det(R) > 0, "rotation is proper")
     _require(np.allclose(T[3], [0, 0, 0, 1]), "T_world_camera last row is [0, 0, 0, 1]")
     # Camera position above the agent, at camera.height_m above the floor (z of the floor = bounds z min).
-    _require(
-        abs(T[0, 3] - obs.pose.x) < 1e-4 and abs(T[1, 3] - obs.pose.y) < 1e-4, "camera above the agent"
-    )
+    _require(abs(T[0, 3] - obs.pose.x) < 1e-4 and abs(T[1, 3] - obs.pose.y) < 1e-4, "camera above the agent")
     floor_z = float(metadata.bounds[2, 0])
     _require(abs(T[2, 3] - floor_z - camera.height_m) < 1e-3, "camera at camera.height_m above the floor")
     # Camera z axis (forward) points along yaw, pitched by tilt; camera x axis is horizontal.
     fwd = R[:, 2]
     tilt = math.radians(camera.tilt_deg)
     expected = np.array(
-        [math.cos(obs.pose.yaw_rad) * math.cos(tilt), math.sin(obs.pose.yaw_rad) * math.cos(tilt), math.sin(tilt)]
+        [
+            math.cos(obs.pose.yaw_rad) * math.cos(tilt),
+            math.sin(obs.pose.yaw_rad) * math.cos(tilt),
+            math.sin(tilt),
+        ]
     )
     _require(np.allclose(fwd, expected, atol=1e-4), "camera looks along yaw, pitched by tilt_deg")
     _require(abs(R[2, 0]) < 1e-5, "camera x axis is horizontal (no roll)")
@@ -157,9 +159,21 @@ def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None
     ``sample_navigable_point`` is navigable; geodesic distances are symmetric, >= the straight-line
     distance and 0 from a point to itself; metadata is consistent.
     """
-    for name in ("scene_id", "camera", "metadata", "pose", "navigable_area_m2", "reset", "observe",
-                 "turn", "move_to", "geodesic_distance", "is_navigable", "sample_navigable_point",
-                 "close"):
+    for name in (
+        "scene_id",
+        "camera",
+        "metadata",
+        "pose",
+        "navigable_area_m2",
+        "reset",
+        "observe",
+        "turn",
+        "move_to",
+        "geodesic_distance",
+        "is_navigable",
+        "sample_navigable_point",
+        "close",
+    ):
         _require(hasattr(sim, name), f"has {name}")
     camera, meta = sim.camera, sim.metadata
     _require(isinstance(camera, CameraConfig), "camera is a CameraConfig")
@@ -179,8 +193,10 @@ def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None
     check_observation(obs, camera, meta)
     _require(sim.is_navigable(sim.pose.x, sim.pose.y), "reset() puts the agent on a navigable point")
     again = sim.observe()
-    _require(np.array_equal(obs.rgb, again.rgb) and np.array_equal(obs.depth, again.depth),
-             "observe() is deterministic")
+    _require(
+        np.array_equal(obs.rgb, again.rgb) and np.array_equal(obs.depth, again.depth),
+        "observe() is deterministic",
+    )
 
     yaw0 = sim.pose.yaw_rad
     turned = sim.turn(math.pi / 6)
