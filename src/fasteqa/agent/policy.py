@@ -162,7 +162,7 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
         if d < best_d and not mapper.is_visited(mapper.to_world((int(cell[0]), int(cell[1])))):
             best, best_d = cell, d
     if best is None:
-        return None
+        return detached_floor_step(mapper, pose, max_step_m)
     goal = mapper.to_world((int(best[0]), int(best[1])))
     path = mapper.plan((pose.x, pose.y), goal)
     if path is None or path.length_m < 0.3:
@@ -170,6 +170,38 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
         return None
     return move_along(
         path, max_step_m, "frontier", note=f"unseen space at ({goal[0]:.1f}, {goal[1]:.1f})", frontier_xy=goal
+    )
+
+
+def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 20) -> Action | None:
+    """Last resort: free floor seen elsewhere but cut off from the agent's island in the map (a
+    gap the map closed, e.g. beside furniture in a corridor). Try a straight move toward its
+    nearest cell; the simulator checks collisions, and a blocked try marks the goal visited."""
+    maps = mapper.maps
+    labels, n = ndimage.label(maps.free & ~maps.reachable, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return None
+    here = np.array(mapper.to_cell((pose.x, pose.y)))
+    sizes = np.bincount(labels.ravel())
+    best, best_d = None, math.inf
+    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
+        cells = np.argwhere(labels == k)
+        cell = cells[int(np.argmin(((cells - here) ** 2).sum(axis=1)))]
+        xy = mapper.to_world((int(cell[0]), int(cell[1])))
+        d = math.dist(xy, (pose.x, pose.y))
+        if d < best_d and not mapper.is_visited(xy):
+            best, best_d = xy, d
+    if best is None:
+        return None
+    f = min(1.0, max_step_m / max(best_d, 1e-9))
+    end = (pose.x + f * (best[0] - pose.x), pose.y + f * (best[1] - pose.y))
+    return Action(
+        "move",
+        "frontier",
+        end,
+        legs_xy=np.array([end]),
+        frontier_xy=best,
+        note=f"detached floor at ({best[0]:.1f}, {best[1]:.1f})",
     )
 
 
@@ -317,10 +349,12 @@ class FastEQAPolicy:
     config: AgentConfig
     name: str = "fast-eqa"
     explores: bool = True
-    _idle_turns: int = 0
+    _turns_left: int = 0
+    _look_spots: list[tuple[float, float]] = field(default_factory=list)
 
     def reset(self, question: Question, seed: int) -> None:
-        self._idle_turns = 0
+        self._turns_left = 0
+        self._look_spots.clear()
         if self.local is not None:
             self.local.reset()
 
@@ -334,17 +368,21 @@ class FastEQAPolicy:
             if action is not None:
                 return action
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
-        if action.kind == "done":
-            action = unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
         if action.kind != "done":
-            self._idle_turns = 0
-        elif self._idle_turns < 4:
-            # Nothing left in the map yet: look around once before calling the house explored.
-            self._idle_turns += 1
+            self._turns_left = 0
+            return action
+        # Nothing left in the map: look all round here first (new openings may come into view),
+        # then walk to space never seen; only then is the house explored.
+        here = (ctx.pose.x, ctx.pose.y)
+        if self._turns_left == 0 and not any(math.dist(p, here) < 1.0 for p in self._look_spots):
+            self._look_spots.append(here)
+            self._turns_left = 3
+        if self._turns_left > 0:
+            self._turns_left -= 1
             return Action(
                 "turn", "look-around", turn_rad=math.pi / 2, note="no goal in the map; looking around"
             )
-        return action
+        return unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
 
 
 @dataclass
