@@ -11,7 +11,7 @@ from fasteqa.agent.policy import DoorwayFrontiers, FastEQAPolicy, PlainFrontiers
 from fasteqa.config import get_preset
 from fasteqa.perception.factory import build_perception
 from fasteqa.sim.procedural import ProceduralSimulator
-from fasteqa.types import Observation, Pose
+from fasteqa.types import Observation, Pose, Question
 
 
 @pytest.fixture(scope="module")
@@ -163,3 +163,37 @@ def test_visible_objects_counts_subsampled_pixels():
     inst[0, 0] = 9  # a single pixel is not "visible"
     obs = Observation(obs.rgb, obs.depth, obs.T_world_camera, obs.K, obs.pose, instance=inst)
     assert visible_objects(obs) == (7,)
+
+
+def test_multi_target_memory_holds_evidence_for_every_target(small_config):
+    """MT-HM3D style: two beds in two bedrooms; the memory must hold a view of each."""
+    with ProceduralSimulator(8, assets="primitive", camera=small_config.camera) as sim:
+        meta = sim.metadata
+        beds = [o for o in meta.objects if o.category == "bed"][:2]
+        rooms = [meta.room(b.room_id).name for b in beds]
+        assert rooms[0] != rooms[1]
+        volume = [math.prod(b.size_m) for b in beds]
+        choices = (
+            f"the bed in the {rooms[0]}",
+            f"the bed in the {rooms[1]}",
+            "they are the same size",
+            "there is only one bed",
+        )
+        truth = "A" if volume[0] > volume[1] else "B"
+        q = Question(
+            "mt",
+            sim.scene_id,
+            f"Is the bed in the {rooms[0]} bigger than the bed in the {rooms[1]}?",
+            choices=choices,
+            answer=truth,
+            category="comparison",
+            evidence=tuple(b.id for b in beds),
+        )
+        result = run(sim, small_config, q)
+    assert [t.room for t in result.parsed.targets[:2]] == rooms  # (a choice may add a plain "bed")
+    for index in range(2):
+        kept = [m for m in result.memory if m.target_index == index]
+        assert kept and max(m.clip_score for m in kept) > 0.5, f"no view of target {index} in memory"
+        seen = {int(i) for m in kept for i in np.unique(m.observation.instance)}
+        assert beds[index].id in seen
+    assert result.answer.answer == truth
