@@ -25,6 +25,23 @@ QUESTION_TYPES = (
     "other",
 )
 
+# The room types FAST-EQA reasons about: the procedural houses are built from these, and they are
+# the default room vocabulary R of the perception backends.
+ROOM_TYPES = (
+    "hallway",
+    "entryway",
+    "living room",
+    "dining room",
+    "kitchen",
+    "bedroom",
+    "bathroom",
+    "home office",
+    "laundry room",
+    "storage room",
+    "gym",
+    "garage",
+)
+
 
 @dataclass(frozen=True)
 class Pose:

@@ -19,6 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from fasteqa.types import (
+    ROOM_TYPES,
     AnswerResult,
     MemoryItem,
     Observation,
@@ -39,20 +40,7 @@ ROLES = (
 )
 
 # The default room vocabulary R is drawn from (FAST-EQA reasons about these room types).
-DEFAULT_ROOM_VOCABULARY = (
-    "hallway",
-    "entryway",
-    "living room",
-    "dining room",
-    "kitchen",
-    "bedroom",
-    "bathroom",
-    "home office",
-    "laundry room",
-    "storage room",
-    "gym",
-    "garage",
-)
+DEFAULT_ROOM_VOCABULARY = ROOM_TYPES
 
 
 @dataclass

@@ -14,19 +14,11 @@ from typing import Any
 
 from fasteqa.config import check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
-from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY
+from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES
 
 # Backends and the roles each can serve (the factory checks every role's choice against this).
 BACKEND_ROLES: dict[str, tuple[str, ...]] = {
-    "semantic": (
-        "parser",
-        "room_classifier",
-        "target_relevance",
-        "question_relevance",
-        "room_heatmap",
-        "reasoner",
-        "judge",
-    ),
+    "semantic": ROLES,
     "lexical": ("parser", "judge"),
     "openai": ("parser", "room_classifier", "question_relevance", "reasoner", "judge"),
     "hf": ("parser", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner"),

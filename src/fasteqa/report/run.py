@@ -13,6 +13,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
+from fasteqa.perception.base import ROLES
 from fasteqa.report import html as H
 from fasteqa.runner import rundir
 
@@ -22,17 +23,6 @@ def _load_json(path: Path) -> dict[str, Any]:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-
-
-ROLES = (
-    "parser",
-    "room_classifier",
-    "target_relevance",
-    "question_relevance",
-    "room_heatmap",
-    "reasoner",
-    "judge",
-)
 
 
 def _perception_text(perception: Mapping[str, Any]) -> str:

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fasteqa.types import ROOM_TYPES as _ROOM_TYPES
 from fasteqa.types import DoorwayInfo, NavGrid, ObjectInfo, RoomInfo
 
 
@@ -83,17 +84,4 @@ OBJECT_CATEGORIES = (
 )
 CATEGORIES = STRUCTURE_CATEGORIES + OBJECT_CATEGORIES
 
-ROOM_TYPES = (
-    "hallway",
-    "entryway",
-    "living room",
-    "dining room",
-    "kitchen",
-    "bedroom",
-    "bathroom",
-    "home office",
-    "laundry room",
-    "storage room",
-    "gym",
-    "garage",
-)
+ROOM_TYPES = _ROOM_TYPES  # shared with perception's default room vocabulary
