@@ -5,8 +5,8 @@ import pytest
 from agent_helpers import question_about
 
 from fasteqa.agent import build_agent, build_policy
-from fasteqa.agent.agent import obstruction, visible_objects
 from fasteqa.agent.config import AgentConfig
+from fasteqa.agent.episode import obstruction, visible_objects
 from fasteqa.agent.policy import DoorwayFrontiers, FastEQAPolicy, PlainFrontiers, room_goal
 from fasteqa.config import get_preset
 from fasteqa.perception.factory import build_perception

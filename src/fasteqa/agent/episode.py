@@ -1,0 +1,243 @@
+"""The state of one running episode and the steps the agent loop is written in.
+
+``Agent.run`` (agent.py) reads as the paper's loop; this module holds what each line does: sense
+a view (map, rooms, relevance, memory), ask the stop decider, act, and record every step.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fasteqa.agent.config import AgentConfig
+from fasteqa.agent.memory import BoundedMemory
+from fasteqa.agent.observer import EpisodeObserver
+from fasteqa.agent.policy import Action, Policy, StepContext
+from fasteqa.mapping import Mapper
+from fasteqa.perception.base import Perception
+from fasteqa.sim.base import Simulator
+from fasteqa.types import EpisodeResult, Observation, ParsedQuestion, Question, StepRecord
+
+STAGES = ("render", "mapping", "planning", "perception", "reasoning")
+
+
+@dataclass
+class StageTimer:
+    """Accumulates wall time per stage; ``lap()`` returns and resets the per-step totals."""
+
+    step: Counter = field(default_factory=Counter)
+
+    @contextmanager
+    def __call__(self, stage: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.step[stage] += time.perf_counter() - t0
+
+    def lap(self) -> dict[str, float]:
+        out = {s: round(self.step[s], 6) for s in STAGES}
+        self.step.clear()
+        return out
+
+
+class Episode:
+    """Everything one episode accumulates: map, memory, step records, timings, model calls."""
+
+    def __init__(
+        self,
+        sim: Simulator,
+        question: Question,
+        parsed: ParsedQuestion,
+        obs: Observation,
+        perception: Perception,
+        policy: Policy,
+        config: AgentConfig,
+        mapper: Mapper,
+        budget: int,
+        room_vocabulary: tuple[str, ...],
+        timer: StageTimer,
+        calls: Counter,
+        observer: EpisodeObserver | None = None,
+    ):
+        self.sim, self.question, self.parsed, self.obs = sim, question, parsed, obs
+        self.perception, self.policy, self.config, self.mapper = perception, policy, config, mapper
+        self.budget, self.room_vocabulary, self.observer = budget, room_vocabulary, observer
+        self.timer, self.calls = timer, calls
+        self.memory = BoundedMemory(len(parsed.targets), config.memory)
+        self.records: list[StepRecord] = []
+        self.steps = 0  # exploration steps taken (the initial spin does not count)
+        self.path_length_m = 0.0
+        self.first_evidence: int | None = None
+        self.stopped, self.stop_reason = False, "budget"
+        self._pending: StepRecord | None = None
+        self._memory_changed = False
+
+    @property
+    def frame(self) -> int:
+        """Index of the next step record (spin views included)."""
+        return len(self.records)
+
+    # ------------------------------------------------------------------ sense
+
+    def sense(self) -> StepContext:
+        """Map the current view, classify its rooms, score relevance, offer it to the memory."""
+        obs, p, t = self.obs, self.perception, self.timer
+        with t("mapping"):
+            self.mapper.integrate(obs.depth, obs.K, obs.T_world_camera)
+            self.mapper.update((obs.pose.x, obs.pose.y))
+        with t("perception"):
+            rooms = p.room_classifier.classify(obs, self.room_vocabulary)
+            clip = p.target_relevance.score(obs, [target.text for target in self.parsed.targets])
+            vqa = p.question_relevance.p_yes(obs, self.question.question)
+        self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
+        ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms)
+        with t("planning"):
+            self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
+            self.policy.observe(ctx)
+        visible = visible_objects(obs)
+        if self.first_evidence is None and set(self.question.evidence) & set(visible):
+            self.first_evidence = self.steps
+        self._pending = StepRecord(
+            step=self.frame,
+            pose=obs.pose,
+            action="",
+            step_type="",
+            rooms_seen=tuple(d.room for d in rooms),
+            target_scores=tuple(round(float(c), 4) for c in clip),
+            vqa_score=round(float(vqa), 4),
+            visible_objects=visible,
+        )
+        return ctx
+
+    # ------------------------------------------------------------------ decide
+
+    def decide(self, ctx: StepContext) -> Action:
+        with self.timer("planning"):
+            return obstruction(self.obs, self.config) or self.policy.decide(ctx)
+
+    def stop_requested(self, action: Action) -> bool:
+        """Ask the stop decider when the policy wants it (inside a relevant room) or when the
+        memory just gained a view that scores well; True when it says the memory suffices."""
+        cfg = self.config
+        ask = action.ask_stop or (
+            self._memory_changed and self.memory.best_score() >= cfg.stop_check_min_score
+        )
+        if not ask or self.steps < cfg.min_steps_before_stop:
+            return False
+        with self.timer("reasoning"):
+            decision = self.perception.reasoner.should_stop(
+                self.question, self.parsed, self.memory.views(), self.obs
+            )
+        self.calls["stop"] += 1
+        if decision.stop:
+            self.stopped, self.stop_reason = True, "decider"
+            self.record(Action("stop", action.step_type, note=decision.reasoning[:500]))
+        return decision.stop
+
+    # ------------------------------------------------------------------ act
+
+    def act(self, action: Action) -> None:
+        """Execute a move (leg by leg, collision-checked by the simulator) or a turn; observe."""
+        with self.timer("render"):
+            if action.kind == "move":
+                moved, blocked = follow(self.sim, action.legs_xy, self.config.max_step_m)
+                self.path_length_m += moved
+                goal = action.frontier_xy
+                if goal is not None and (
+                    blocked or math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0
+                ):
+                    self.mapper.mark_visited(goal)  # reached, or blocked: do not head there again
+                self.obs = self.sim.observe()
+            else:
+                self.obs = self.sim.turn(action.turn_rad)
+        if action.step_type != "spin":
+            self.steps += 1
+        self.record(action)
+
+    def record(self, action: Action) -> None:
+        """Close the step sensed last with what was done; hand it to the observer."""
+        rec = replace(
+            self._pending,
+            action=action.kind,
+            step_type=action.step_type,
+            memory=self.memory.summary(),
+            timings_s=self.timer.lap(),
+            model_calls=dict(self.calls),
+            goal=action.goal_xy,
+            note=action.note,
+        )
+        self.calls.clear()
+        self.records.append(rec)
+        if self.observer is not None:
+            m = self.mapper
+            self.observer.on_step(rec, self.obs, m.maps, m.doorways(), m.frontiers())
+
+    # ------------------------------------------------------------------ answer
+
+    def answer(self) -> EpisodeResult:
+        """Answer from the memory (chain of thought unless switched off) and close the episode."""
+        with self.timer("reasoning"):
+            answer = self.perception.reasoner.answer(
+                self.question, self.parsed, self.memory.views(), chain_of_thought=self.config.chain_of_thought
+            )
+        self.calls["answer"] += 1
+        if self.records:  # the answer's time and calls belong to the last step
+            last = self.records[-1]
+            self.records[-1] = replace(
+                last,
+                model_calls=dict(Counter(last.model_calls) + self.calls),
+                timings_s={k: last.timings_s.get(k, 0.0) + v for k, v in self.timer.lap().items()},
+            )
+        result = EpisodeResult(
+            question=self.question,
+            parsed=self.parsed,
+            answer=answer,
+            steps=tuple(self.records),
+            memory=self.memory.items(),
+            max_steps=self.budget,
+            stopped=self.stopped,
+            stop_reason=self.stop_reason,
+            path_length_m=self.path_length_m,
+            first_evidence_step=self.first_evidence,
+            navigable_area_m2=self.sim.navigable_area_m2,
+        )
+        if self.observer is not None:
+            self.observer.on_end(result)
+        return result
+
+
+def follow(sim: Simulator, legs_xy: np.ndarray, max_step_m: float) -> tuple[float, bool]:
+    """Walk the legs of a planned move in straight lines; stop at the first collision.
+    Returns the distance walked and whether the move was blocked with little progress."""
+    moved = 0.0
+    for x, y in legs_xy:
+        res = sim.move_to(float(x), float(y), max_step_m=max(max_step_m - moved, 0.0))
+        moved += res.distance_m
+        if res.collided:
+            return moved, moved < 0.1
+    return moved, False
+
+
+def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:
+    """Turn away from a view that is blank or blocked right in front of the camera."""
+    h, w = obs.depth.shape
+    centre = obs.depth[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3]
+    valid = centre[centre > 0]
+    if valid.size < 0.1 * centre.size or float(np.median(valid)) < cfg.obstruction_depth_m:
+        return Action("turn", "obstruction", turn_rad=math.pi / 2, note="view blocked or blank")
+    return None
+
+
+def visible_objects(obs: Observation, stride: int = 4) -> tuple[int, ...]:
+    """Object ids covering at least a few pixels of a subsampled instance image (cheap)."""
+    if obs.instance is None:
+        return ()
+    counts = np.bincount(obs.instance[::stride, ::stride].ravel().clip(0))
+    counts[0] = 0
+    return tuple(int(i) for i in np.nonzero(counts >= 3)[0])
