@@ -14,8 +14,8 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from fasteqa.cli import progress_for, resolve_config, timestamp
 from fasteqa.errors import ConfigError
+from fasteqa.runner.options import progress_for, resolve_config, timestamp
 
 
 def _out(text: str = "") -> None:
@@ -273,9 +273,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_parse(args: argparse.Namespace) -> int:
     from fasteqa.agent.question import parse_question
-    from fasteqa.cli import parse_overrides
     from fasteqa.config import FastEQAConfig
     from fasteqa.perception.factory import build_perception
+    from fasteqa.runner.options import parse_overrides
     from fasteqa.types import Question
 
     if bool(args.text) == bool(args.benchmark):

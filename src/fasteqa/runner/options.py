@@ -1,0 +1,87 @@
+"""Command-line arguments -> configuration: presets, --config, flags and --set overrides.
+
+Shared by the ``fasteqa`` argument parser (cli.py) and the command handlers (commands.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fasteqa.errors import ConfigError
+
+
+def parse_value(text: str) -> Any:
+    """A --set value: JSON when it parses (5, 0.7, true, null, [..]), else the string itself."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["agent.memory.k=5"]`` -> ``{"agent.memory.k": 5}``; ConfigError naming a bad item."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set needs KEY=VALUE, got {item!r}")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def resolve_config(args: argparse.Namespace) -> Any:
+    """The FastEQAConfig of a command: preset, then --config, then the flags, then --set."""
+    from fasteqa.config import FastEQAConfig, get_preset
+
+    config = get_preset(args.preset)
+    if getattr(args, "config", None):
+        path = Path(args.config)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except ValueError as e:
+            raise ConfigError(f"{path}: not valid JSON ({e})") from e
+        if isinstance(data, dict) and isinstance(data.get("config"), dict) and "benchmark" in data:
+            data = data["config"]  # a run directory's config.json
+        if not isinstance(data, dict):
+            raise ConfigError(f"{path}: expected a JSON object")
+        config = FastEQAConfig.from_dict(_deep_merge(config.to_dict(), data))
+    flags: dict[str, Any] = {}
+    if getattr(args, "policy", None):
+        flags["policy"] = args.policy
+    if getattr(args, "seed", None) is not None and hasattr(args, "preset"):
+        flags["seed"] = args.seed
+    if getattr(args, "perception", None):
+        flags.update(perception_overrides(args.perception))
+    flags.update(parse_overrides(getattr(args, "overrides", [])))
+    return config.with_overrides(flags) if flags else config
+
+
+def perception_overrides(backend: str) -> dict[str, str]:
+    """``perception.<role>`` = backend for every role ``backend`` can serve."""
+    from fasteqa.config import check_choice
+    from fasteqa.perception.config import BACKEND_ROLES
+
+    check_choice("perception backend", backend, tuple(BACKEND_ROLES))
+    return {f"perception.{role}": backend for role in BACKEND_ROLES[backend]}
+
+
+def progress_for(args: argparse.Namespace, total: int, label: str, **kw: Any):
+    from fasteqa.progress import Progress
+
+    return Progress(total, label=label, quiet=bool(getattr(args, "quiet", False)), **kw)
+
+
+def timestamp() -> str:
+    return time.strftime("%Y%m%d-%H%M%S")
