@@ -1,0 +1,201 @@
+"""Global relevance exploration: actions, the doorway / frontier strategies and their fallbacks.
+
+A strategy orders the goals the map offers (narrow openings first for FAST-EQA, plain frontiers
+for FBE); ``global_step`` walks toward the best reachable one. When the map offers none, the
+fallbacks look for floor never seen, or seen but cut off from the agent's island in the map.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from scipy import ndimage
+
+from fasteqa.mapping import Frontier, Mapper, Path
+from fasteqa.perception.base import RoomDetection
+from fasteqa.types import Observation, ParsedQuestion, Pose
+
+
+@dataclass(frozen=True)
+class Action:
+    """What to do next. kind: "move" (along legs_xy), "turn" (by turn_rad) or "done".
+
+    A move follows ``legs_xy`` ((N, 2) world metres, the planned path cut to at most one step's
+    length) leg by leg; ``goal_xy`` is where it ends."""
+
+    kind: str
+    step_type: str
+    goal_xy: tuple[float, float] | None = None
+    legs_xy: np.ndarray | None = None
+    turn_rad: float = 0.0
+    ask_stop: bool = False
+    note: str = ""
+    frontier_xy: tuple[float, float] | None = None  # the doorway/frontier a global move heads for
+
+
+@dataclass
+class StepContext:
+    """What a policy sees at one step."""
+
+    step: int
+    obs: Observation
+    pose: Pose
+    mapper: Mapper
+    parsed: ParsedQuestion
+    rooms_seen: Sequence[RoomDetection]
+
+
+def move_along(path: Path, max_step_m: float, step_type: str, **kwargs) -> Action:
+    """A move along ``path`` for at most ``max_step_m`` metres (several straight legs)."""
+    legs = cut_path(path.waypoints_xy, max_step_m)
+    return Action("move", step_type, (float(legs[-1, 0]), float(legs[-1, 1])), legs_xy=legs, **kwargs)
+
+
+def cut_path(waypoints_xy: np.ndarray, max_length_m: float) -> np.ndarray:
+    """The waypoints after the start, up to ``max_length_m`` of path length ((M, 2), M >= 1)."""
+    p = np.asarray(waypoints_xy, dtype=np.float64)
+    out, left = [], max_length_m
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        seg = float(np.hypot(*(b - a)))
+        if seg >= left:
+            out.append(a + (b - a) * (left / seg) if seg > 0 else b)
+            break
+        out.append(b)
+        left -= seg
+    return np.array(out if out else [p[-1]], dtype=np.float64)
+
+
+# ----------------------------------------------------------------------------- global strategies
+
+
+class FrontierStrategy(Protocol):
+    """Where global exploration heads next."""
+
+    name: str
+
+    def candidates(self, mapper: Mapper) -> list[Frontier]:
+        """Goals best first (empty when the house is explored)."""
+        ...
+
+
+def leads_somewhere(
+    mapper: Mapper, frontier: Frontier, radius_m: float = 1.5, min_unexplored: float = 0.15
+) -> bool:
+    """Whether a goal still borders unexplored space: at least ``min_unexplored`` of the square of
+    half-side ``radius_m`` around it is unexplored. Doorway clusters found in rooms that have been
+    seen all round (furniture gaps, corridor pieces) fail this and are skipped."""
+    maps = mapper.maps
+    i, j = mapper.to_cell(frontier.center_xy)
+    r = max(1, int(round(radius_m / maps.voxel_size_m)))
+    patch = maps.explored[max(0, i - r) : i + r + 1, max(0, j - r) : j + r + 1]
+    return patch.size > 0 and float(1.0 - patch.mean()) >= min_unexplored
+
+
+class DoorwayFrontiers:
+    """FAST-EQA's global relevance: narrow openings first, frontiers when none is left."""
+
+    name = "doorways"
+
+    def candidates(self, mapper: Mapper) -> list[Frontier]:
+        return [f for f in mapper.doorways() if leads_somewhere(mapper, f)] + mapper.frontiers()
+
+
+class PlainFrontiers:
+    """Frontier-based exploration (the FBE baseline and the "without doorways" ablation)."""
+
+    name = "frontiers"
+
+    def candidates(self, mapper: Mapper) -> list[Frontier]:
+        return mapper.frontiers()
+
+
+def global_step(mapper: Mapper, strategy: FrontierStrategy, pose: Pose, max_step_m: float) -> Action:
+    """Move along the path to the best reachable candidate; "done" when none is left."""
+    for frontier in strategy.candidates(mapper):
+        if math.dist(frontier.center_xy, (pose.x, pose.y)) < 0.5:
+            mapper.mark_visited(frontier.center_xy)
+            continue
+        path = mapper.plan((pose.x, pose.y), frontier.center_xy)
+        if path is None:
+            mapper.mark_visited(frontier.center_xy)
+            continue
+        return move_along(
+            path,
+            max_step_m,
+            "global" if frontier.kind == "doorway" else "frontier",
+            note=f"{frontier.kind} at ({frontier.center_xy[0]:.1f}, {frontier.center_xy[1]:.1f})",
+            frontier_xy=frontier.center_xy,
+        )
+    return Action("done", "explored", note="no reachable doorway or frontier left")
+
+
+def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 4) -> Action | None:
+    """Fallback when no doorway or frontier is left: walk to the nearest sizeable patch of reachable
+    floor that borders space never observed at all (neither free nor occupied), or that was seen
+    from afar but never "explored". The explored rule marks whole columns, so occluded floor can
+    count as explored while still unknown; this keeps the leftover budget looking at new space."""
+    maps = mapper.maps
+    unknown = ~(maps.free | maps.occupied)
+    borders = ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool)) & maps.reachable
+    targets = (borders | (maps.free & ~maps.explored)) & maps.reachable
+    here = np.array(mapper.to_cell((pose.x, pose.y)))
+    targets[max(0, here[0] - 5) : here[0] + 6, max(0, here[1] - 5) : here[1] + 6] = (
+        False  # not where we stand
+    )
+    labels, n = ndimage.label(targets, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return None
+    sizes = np.bincount(labels.ravel())
+    best, best_d = None, math.inf
+    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
+        cells = np.argwhere(labels == k)
+        cell = cells[int(np.argmin(np.abs(cells - here).sum(axis=1)))]
+        d = float(np.abs(cell - here).sum())
+        if d < best_d and not mapper.is_visited(mapper.to_world((int(cell[0]), int(cell[1])))):
+            best, best_d = cell, d
+    if best is None:
+        return detached_floor_step(mapper, pose, max_step_m)
+    goal = mapper.to_world((int(best[0]), int(best[1])))
+    path = mapper.plan((pose.x, pose.y), goal)
+    if path is None or path.length_m < 0.3:
+        mapper.mark_visited(goal)
+        return None
+    return move_along(
+        path, max_step_m, "frontier", note=f"unseen space at ({goal[0]:.1f}, {goal[1]:.1f})", frontier_xy=goal
+    )
+
+
+def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 20) -> Action | None:
+    """Last resort: free floor seen elsewhere but cut off from the agent's island in the map (a
+    gap the map closed, e.g. beside furniture in a corridor). Try a straight move toward its
+    nearest cell; the simulator checks collisions, and a blocked try marks the goal visited."""
+    maps = mapper.maps
+    labels, n = ndimage.label(maps.free & ~maps.reachable, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return None
+    here = np.array(mapper.to_cell((pose.x, pose.y)))
+    sizes = np.bincount(labels.ravel())
+    best, best_d = None, math.inf
+    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
+        cells = np.argwhere(labels == k)
+        cell = cells[int(np.argmin(((cells - here) ** 2).sum(axis=1)))]
+        xy = mapper.to_world((int(cell[0]), int(cell[1])))
+        d = math.dist(xy, (pose.x, pose.y))
+        if d < best_d and not mapper.is_visited(xy):
+            best, best_d = xy, d
+    if best is None:
+        return None
+    f = min(1.0, max_step_m / max(best_d, 1e-9))
+    end = (pose.x + f * (best[0] - pose.x), pose.y + f * (best[1] - pose.y))
+    return Action(
+        "move",
+        "frontier",
+        end,
+        legs_xy=np.array([end]),
+        frontier_xy=best,
+        note=f"detached floor at ({best[0]:.1f}, {best[1]:.1f})",
+    )

@@ -1,0 +1,128 @@
+"""Local relevance exploration (paper §4.2): approach relevant rooms, look around inside them."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from fasteqa.agent.config import AgentConfig
+from fasteqa.agent.exploration import Action, StepContext, move_along
+from fasteqa.perception.base import RoomHeatmap
+from fasteqa.types import Observation
+
+
+def room_goal(obs: Observation, heat: np.ndarray, threshold: float) -> tuple[float, float] | None:
+    """Heatmap -> threshold -> largest contour -> centroid -> back-projected with depth (world xy)."""
+    mask = heat >= threshold
+    labels, n = ndimage.label(mask)
+    if n == 0:
+        return None
+    sizes = np.bincount(labels.ravel())[1:]
+    blob = labels == (int(np.argmax(sizes)) + 1)
+    vs, us = np.nonzero(blob & (obs.depth > 0))
+    if len(us) == 0:
+        return None
+    cu, cv = us.mean(), vs.mean()
+    nearest = int(np.argmin((us - cu) ** 2 + (vs - cv) ** 2))  # the centroid may lie outside the blob
+    u, v = int(us[nearest]), int(vs[nearest])
+    d = float(np.median(obs.depth[vs, us]))  # robust depth of the blob, not of one pixel
+    K = obs.K
+    p_cam = np.array([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d, 1.0])
+    p_world = obs.T_world_camera @ p_cam
+    return float(p_world[0]), float(p_world[1])
+
+
+@dataclass
+class LocalRelevance:
+    """FAST-EQA's local relevance step: approach relevant rooms seen from outside, look around
+    inside them. ``observe`` runs on every frame (the initial spin included) and remembers where
+    relevant rooms were seen; ``decide`` acts on the freshest such sighting."""
+
+    heatmap: RoomHeatmap
+    config: AgentConfig
+    max_approaches: int = 4
+    _turns_left: int = 0
+    _inside: str | None = None
+    _pending: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+    _approaches: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+    _spins: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+
+    def reset(self) -> None:
+        self._turns_left, self._inside = 0, None
+        for lst in (self._pending, self._approaches, self._spins):
+            lst.clear()
+
+    def _spun_near(self, room: str, xy: tuple[float, float]) -> bool:
+        r = self.config.local_revisit_m
+        return any(name == room and math.dist(p, xy) < r for name, p in self._spins)
+
+    def observe(self, ctx: StepContext) -> None:
+        """Note relevant rooms in this view: inside one, or seen from outside (a goal to approach)."""
+        cfg = self.config
+        self._inside = None
+        for det in ctx.rooms_seen:
+            if det.room not in ctx.parsed.rooms or det.confidence < cfg.min_room_confidence:
+                continue
+            heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
+            h, w = heat.shape
+            lower_centre = heat[int(h * 0.6) :, int(w * 0.25) : int(w * 0.75)]
+            if (
+                len(ctx.rooms_seen) == 1
+                or float((lower_centre >= cfg.heatmap_threshold).mean()) >= cfg.inside_fraction
+            ):
+                self._inside = det.room
+                continue
+            goal = room_goal(ctx.obs, heat, cfg.heatmap_threshold)
+            if goal is not None and not self._spun_near(det.room, goal):
+                self._pending.append((det.room, goal))
+        del self._pending[:-12]  # only recent sightings matter
+
+    def decide(self, ctx: StepContext) -> Action | None:
+        cfg = self.config
+        here = (ctx.pose.x, ctx.pose.y)
+        if self._turns_left > 0:
+            self._turns_left -= 1
+            return Action(
+                "turn",
+                "local-spin",
+                turn_rad=math.radians(cfg.local_turn_deg),
+                ask_stop=True,
+                note=f"looking around, {self._turns_left} turns left",
+            )
+        if self._inside is not None and not self._spun_near(self._inside, here):
+            self._spins.append((self._inside, here))
+            self._pending = [(r, g) for r, g in self._pending if r != self._inside]
+            self._turns_left = max(cfg.local_max_turns - 1, 0)
+            # The stop decider sees the current view first, then the agent turns.
+            return Action(
+                "turn",
+                "local-spin",
+                turn_rad=math.radians(cfg.local_turn_deg),
+                ask_stop=True,
+                note=f"inside the {self._inside}",
+            )
+        while self._pending:
+            room, goal = self._pending.pop()
+            if self._spun_near(room, goal) or math.dist(here, goal) < 1.0:
+                continue
+            if sum(r == room for r, _ in self._approaches) >= self.max_approaches:
+                continue
+            target = (
+                here[0] + cfg.local_fraction * (goal[0] - here[0]),
+                here[1] + cfg.local_fraction * (goal[1] - here[1]),
+            )
+            snapped = ctx.mapper.snap_to_reachable(target)
+            path = None if snapped is None else ctx.mapper.plan(here, snapped)
+            if path is None or path.length_m < 0.3:
+                continue
+            self._approaches.append((room, goal))
+            return move_along(
+                path,
+                cfg.max_step_m,
+                "local",
+                note=f"toward the {room} at ({goal[0]:.1f}, {goal[1]:.1f})",
+            )
+        return None
