@@ -134,6 +134,8 @@ def test_reply_readers():
     assert prompts.parse_choice("b. two", MC.choices) == "B"
     assert prompts.parse_choice("three", MC.choices) == "C"
     assert prompts.parse_choice("E", MC.choices) is None
+    assert prompts.parse_choice("a lamp", MC.choices) is None  # the article is not choice A
+    assert prompts.parse_choice("a.", MC.choices) == "A"
     assert prompts.parse_answer("I count two.\nAnswer: B", MC) == "B"
     assert prompts.parse_answer("Answer: A\nwait\nAnswer: D", MC) == "D"
     assert prompts.parse_answer("I think so", MC) is None

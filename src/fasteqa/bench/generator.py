@@ -255,8 +255,12 @@ def write_jsonl(rows: Iterable[dict[str, Any]], path: str | Path) -> Path:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             for row in rows:
                 f.write(json.dumps(row, ensure_ascii=False) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, p)
-    except (OSError, TypeError, ValueError) as e:
+    except BaseException as e:  # also Ctrl-C: never leave the temporary file behind
         Path(tmp).unlink(missing_ok=True)
-        raise DataFormatError(f"cannot write benchmark: {e}", str(p)) from e
+        if isinstance(e, (OSError, TypeError, ValueError)):
+            raise DataFormatError(f"cannot write benchmark: {e}", str(p)) from e
+        raise
     return p

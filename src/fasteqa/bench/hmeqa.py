@@ -22,7 +22,6 @@ from pathlib import Path
 
 from fasteqa.bench.common import (
     check_answer_letter,
-    check_unique_ids,
     habitat_start_from_y_angle,
     question_type_of,
     read_csv_rows,
@@ -82,7 +81,6 @@ def _load(
         )
     poses = load_init_poses(poses_file)
     questions: list[Question] = []
-    ids: list[tuple[str, int]] = []
     for index, (line, row) in enumerate(read_csv_rows(p, HMEQA_COLUMNS + extra_columns)):
         scene, floor = row["scene"].strip(), row["floor"].strip()
         if not scene or not row["question"].strip():
@@ -93,8 +91,7 @@ def _load(
         if start is None:
             raise DataFormatError(f"no initial pose for {scene}_{floor} in {poses_file}", str(p), line)
         label = row["label"].strip()
-        qid = f"{benchmark}-{index:04d}"
-        ids.append((qid, line))
+        qid = f"{benchmark}-{index:04d}"  # unique by construction
         questions.append(
             Question(
                 question_id=qid,
@@ -109,7 +106,6 @@ def _load(
                 floor=floor,
             )
         )
-    check_unique_ids(ids, p)
     return questions
 
 

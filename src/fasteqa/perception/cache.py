@@ -79,11 +79,8 @@ class ResponseCache:
         try:
             with open(p, encoding="utf-8") as f:
                 entry = json.load(f)
-        except FileNotFoundError:
-            self.misses += 1
-            return None
         except (OSError, ValueError):
-            # A corrupt entry is treated as a miss and rewritten by the next put.
+            # Missing, unreadable or corrupt: a miss (a corrupt entry is rewritten by the next put).
             self.misses += 1
             return None
         if not isinstance(entry, dict) or entry.get("key") != key or "value" not in entry:

@@ -153,15 +153,7 @@ class PerceptionConfig:
     """Directory of the on-disk model response cache; None = no cache."""
 
     def __post_init__(self) -> None:
-        for role in (
-            "parser",
-            "room_classifier",
-            "target_relevance",
-            "question_relevance",
-            "room_heatmap",
-            "reasoner",
-            "judge",
-        ):
+        for role in ROLES:
             backend = getattr(self, role)
             check_choice(f"perception.{role} backend", backend, tuple(BACKEND_ROLES))
             if role not in BACKEND_ROLES[backend]:
@@ -193,15 +185,7 @@ class PerceptionConfig:
     def backends(self) -> tuple[str, ...]:
         """The distinct backends this config uses, in role order."""
         out: list[str] = []
-        for role in (
-            "parser",
-            "room_classifier",
-            "target_relevance",
-            "question_relevance",
-            "room_heatmap",
-            "reasoner",
-            "judge",
-        ):
+        for role in ROLES:
             b = getattr(self, role)
             if b not in out:
                 out.append(b)

@@ -6,10 +6,9 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from fasteqa.config import check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import ROLES, Perception
-from fasteqa.perception.config import BACKEND_ROLES, PerceptionConfig
+from fasteqa.perception.config import PerceptionConfig, _sub_config_class
 
 # backend name -> "module:Class" of the model backends (imported lazily).
 _MODEL_BACKENDS = {
@@ -27,8 +26,7 @@ def build_perception(config: PerceptionConfig | None = None) -> Perception:
     backends: dict[str, object] = {}
     chosen: dict[str, object] = {}
     for role in ROLES:
-        name = getattr(config, role)
-        check_choice(f"perception.{role} backend", name, tuple(BACKEND_ROLES))
+        name = getattr(config, role)  # checked against BACKEND_ROLES by PerceptionConfig
         if name not in backends:
             backends[name] = _make_backend(name, config)
         obj = backends[name]
@@ -55,7 +53,7 @@ def _make_backend(name: str, config: PerceptionConfig) -> object:
         raise ConfigError(
             f"perception backend {name!r} needs its settings: set perception.{name} "
             f"(e.g. {{'clip_model': ...}} for hf)"
-            if _sub_config_available(name)
+            if _sub_config_class(name) is not None
             else f"perception backend {name!r} is not part of this installation"
         )
     cls = getattr(importlib.import_module(module_name), cls_name)
@@ -67,12 +65,6 @@ def _make_backend(name: str, config: PerceptionConfig) -> object:
     from fasteqa.perception.lexical import LexicalParser
 
     return cls(sub_config, cache=cache, fallback_parser=LexicalParser(config.room_vocabulary))
-
-
-def _sub_config_available(name: str) -> bool:
-    from fasteqa.perception.config import _sub_config_class
-
-    return _sub_config_class(name) is not None
 
 
 def _parser_of(obj: object) -> object:

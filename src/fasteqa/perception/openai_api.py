@@ -305,10 +305,8 @@ class OpenAIBackend:
 
     def _lexical(self):
         if self._fallback_parser is None:
-            try:
-                from fasteqa.perception.lexical import LexicalParser
-            except ImportError as e:
-                raise ModelResponseError("parser reply unusable and the lexical parser is unavailable") from e
+            from fasteqa.perception.lexical import LexicalParser
+
             self._fallback_parser = LexicalParser(room_vocabulary=self.config.room_vocabulary)
         return self._fallback_parser
 

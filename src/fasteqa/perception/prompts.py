@@ -252,12 +252,14 @@ def parse_stop(text: str) -> bool | None:
 def parse_choice(value: str, choices: Sequence[str]) -> str | None:
     """A choice letter from "B", "(B)", "B. sofa" or the choice text itself; None if none fits."""
     v = value.strip()
-    m = re.match(r"^\(?([A-Za-z])\s*(?:[).:]|$|\s)", v)
-    if m and 0 <= ord(m.group(1).upper()) - ord("A") < len(choices):
-        return m.group(1).upper()
     for i, c in enumerate(choices):
         if _norm(c) and _norm(c) == _norm(v.rstrip(".")):
             return letter(i)
+    # A capital letter may be followed by the choice text ("B sofa"); a lower-case one only by
+    # punctuation, so that the article in "a lamp" is not read as choice A.
+    m = re.match(r"^\(?([A-Z])\s*(?:[).:]|$|\s)", v) or re.match(r"^\(?([a-z])\s*(?:[).:]|$)", v)
+    if m and 0 <= ord(m.group(1).upper()) - ord("A") < len(choices):
+        return m.group(1).upper()
     return None
 
 

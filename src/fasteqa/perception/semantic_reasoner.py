@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.lexical import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
+from fasteqa.perception.prompts import letter
 from fasteqa.perception.semantic_options import answer_options
 from fasteqa.perception.semantic_scene import Evidence, Sighting, Verdict
 from fasteqa.types import (
@@ -73,7 +74,7 @@ class SemanticReasoner:
         ev, verdict = self._reason(question, parsed, [m.observation for m in memory])
         if question.choices:
             index = self._pick(question.choices, verdict.scores)
-            answer = chr(ord("A") + index)
+            answer = letter(index)
             final = f"{answer}) {question.choices[index]}"
         else:
             answer = final = verdict.phrase or "unknown"

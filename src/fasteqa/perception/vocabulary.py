@@ -233,26 +233,6 @@ NUMBER_WORDS = {
     "eleven": 11,
     "twelve": 12,
 }
-NUMBER_NAMES = {
-    v: k
-    for k, v in NUMBER_WORDS.items()
-    if k
-    in (
-        "zero",
-        "one",
-        "two",
-        "three",
-        "four",
-        "five",
-        "six",
-        "seven",
-        "eight",
-        "nine",
-        "ten",
-        "eleven",
-        "twelve",
-    )
-}
 
 _IRREGULAR_PLURALS = {
     "shelf": "shelves",
