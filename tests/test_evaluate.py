@@ -382,6 +382,20 @@ def test_torn_last_line_is_repaired_and_rerun(tmp_path):
         rundir.read_results(res)
 
 
+def test_unreadable_config_json_is_a_data_format_error(tmp_path):
+    from fasteqa.evaluate import plan_evaluation
+
+    qs = make_questions(2)
+    run = tmp_path / "run"
+    run.mkdir()
+    for text in ("{not json", "[1, 2]"):
+        (run / "config.json").write_text(text)
+        with pytest.raises(DataFormatError, match="config.json"):
+            plan_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
+        with pytest.raises(DataFormatError, match="config.json"):
+            run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE, record=False), questions=qs)
+
+
 def test_trials_shards_and_limit(tmp_path):
     qs = make_questions(6)
     rows = []

@@ -4,9 +4,9 @@ Prints, per benchmark, the share of questions with at least one target, with at 
 that is a known object category (not the room or noun-phrase fallback), with at least one room,
 and the question types found.
 
-    python tools/parser_coverage.py [--benchmarks DIR] [--show-misses N]
+    python tools/parser_coverage.py --benchmarks DIR [--show-misses N]
 
-DIR defaults to ../shared/benchmarks next to the repository.
+DIR holds hm-eqa/questions.csv and open-eqa/open-eqa-v0.json.
 """
 
 from __future__ import annotations
@@ -57,8 +57,7 @@ def coverage(questions: list[tuple[str, list[str] | None]], parser: LexicalParse
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    default = Path(__file__).resolve().parents[1] / ".." / "shared" / "benchmarks"
-    ap.add_argument("--benchmarks", type=Path, default=default, help="folder with hm-eqa/ and open-eqa/")
+    ap.add_argument("--benchmarks", type=Path, required=True, help="folder with hm-eqa/ and open-eqa/")
     ap.add_argument("--show-misses", type=int, default=0, help="print N questions without a known object")
     args = ap.parse_args(argv)
     sources = {

@@ -181,11 +181,8 @@ def plan_evaluation(
     check_scenes(simulator or SimulatorChoice(), selected)
     wanted = {(q.question_id, t) for t in range(opts.trials) for q in selected}
     conflict, done = None, set()
-    cfg_path = out / rundir.CONFIG_JSON
-    if cfg_path.exists():
-        import json
-
-        saved = json.loads(cfg_path.read_text(encoding="utf-8"))
+    saved = rundir.read_config(out)
+    if saved is not None:
         conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator))
         if conflict is None:
             done = {rundir.row_key(r) for r in rundir.read_results(out / rundir.RESULTS_JSONL)} & wanted

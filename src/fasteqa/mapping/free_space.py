@@ -24,7 +24,7 @@ from scipy import ndimage
 from fasteqa.mapping.config import MappingConfig
 from fasteqa.mapping.tsdf import TSDFVolume, dynamic_chunks
 
-_EIGHT = np.ones((3, 3), dtype=bool)
+EIGHT = np.ones((3, 3), dtype=bool)  # 8-connectivity for ndimage.label
 
 
 @numba.njit(parallel=True, cache=True)
@@ -104,10 +104,6 @@ class GridMaps:
         self._radius_cells = config.agent_radius_m / config.voxel_size_m + 0.5
         self._erosion = disc_structure(self._radius_cells)
 
-    @property
-    def traversable(self) -> np.ndarray:
-        return self.free | self.init_disc
-
     def set_init_disc(self, cell: tuple[int, int]) -> tuple[int, int, int, int]:
         """Mark the disc of ``init_clearance_m`` around ``cell`` traversable; returns its box."""
         r = self.config.init_clearance_m / self.config.voxel_size_m
@@ -152,7 +148,7 @@ class GridMaps:
         seed = nearest_true(trav, (cell[0] - i0, cell[1] - j0), search_radius_cells)
         if seed is None:
             return out
-        labels, _ = ndimage.label(trav, structure=_EIGHT)
+        labels, _ = ndimage.label(trav, structure=EIGHT)
         out[i0:i1, j0:j1] = labels == labels[seed]
         return out
 

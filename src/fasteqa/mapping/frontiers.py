@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-_EIGHT = np.ones((3, 3), dtype=bool)
+from fasteqa.mapping.free_space import EIGHT
 
 
 def frontier_cells(reachable: np.ndarray, explored: np.ndarray) -> np.ndarray:
@@ -35,7 +35,7 @@ def frontier_cells(reachable: np.ndarray, explored: np.ndarray) -> np.ndarray:
 
 def frontier_clusters(mask: np.ndarray) -> list[np.ndarray]:
     """Cells (K, 2) int64 of each 8-connected component of ``mask``, in label order."""
-    labels, n = ndimage.label(mask, structure=_EIGHT)
+    labels, n = ndimage.label(mask, structure=EIGHT)
     if n == 0:
         return []
     idx = np.argwhere(labels > 0)

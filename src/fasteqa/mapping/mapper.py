@@ -79,6 +79,8 @@ class Mapper:
         self.volume = TSDFVolume(bounds, self.config)
         self.grid = GridMaps(self.volume, self.config)
         self.origin = (float(self.volume.origin[0]), float(self.volume.origin[1]))
+        # snap_radius_m in cells: how far goals and the start are snapped onto reachable cells.
+        self._snap_cells = int(math.ceil(self.config.snap_radius_m / self.config.voxel_size_m))
         self._dirty: tuple[int, int, int, int] | None = None
         self._maps: Maps2D | None = None
         self._agent_cell: tuple[int, int] | None = None
@@ -123,8 +125,7 @@ class Mapper:
         self._agent_cell = cell
         if not self._trail or math.dist(self._trail[-1], agent_xy) >= self.config.visited_radius_m / 2:
             self._trail.append((float(agent_xy[0]), float(agent_xy[1])))
-        search = int(math.ceil(self.config.snap_radius_m / self.config.voxel_size_m))
-        reachable = self.grid.reachable(cell, search)
+        reachable = self.grid.reachable(cell, self._snap_cells)
         self._maps = Maps2D(
             occupied=self.grid.occupied.copy(),
             free=self.grid.free.copy(),
@@ -166,8 +167,7 @@ class Mapper:
         return None if box is None else grow_box(box, margin, self.grid.shape)
 
     def _snap_cell(self, cell: tuple[int, int]) -> tuple[int, int] | None:
-        m = self.maps
-        r = int(math.ceil(self.config.snap_radius_m / self.config.voxel_size_m))
+        m, r = self.maps, self._snap_cells
         return nearest_true(m.safe, cell, r) or nearest_true(m.reachable, cell, r)
 
     def doorways(self) -> list[Frontier]:
@@ -292,8 +292,7 @@ class Mapper:
         cfg = self.config
         # The start stays on the agent's own cell when it is reachable (snapping it to a safe cell
         # could put a wall between the agent and the first waypoint).
-        r = int(math.ceil(cfg.snap_radius_m / cfg.voxel_size_m))
-        start = nearest_true(self.maps.reachable, self.to_cell(start_xy), r)
+        start = nearest_true(self.maps.reachable, self.to_cell(start_xy), self._snap_cells)
         goal = self._snap_cell(self.to_cell(goal_xy))
         if start is None or goal is None:
             return None

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from fasteqa.runner.rundir import json_default
 from fasteqa.types import EpisodeResult, Observation, Question, SceneMetadata, StepRecord
 
 EPISODE_JSON = "episode.json"
@@ -255,7 +256,7 @@ class EpisodeRecorder:
             "result": self.result,
             "row": dict(row) if row is not None else None,
         }
-        (tmp / EPISODE_JSON).write_text(json.dumps(doc, indent=1, default=_plain), encoding="utf-8")
+        (tmp / EPISODE_JSON).write_text(json.dumps(doc, indent=1, default=json_default), encoding="utf-8")
         if draw:
             from fasteqa.report.episode import draw_episode
 
@@ -283,9 +284,3 @@ def _record_dict(record: StepRecord) -> dict[str, Any]:
         "goal": list(record.goal) if record.goal is not None else None,
         "note": record.note,
     }
-
-
-def _plain(obj: Any) -> Any:
-    if hasattr(obj, "tolist"):
-        return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")

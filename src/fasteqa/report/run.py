@@ -16,6 +16,7 @@ from typing import Any
 from fasteqa.perception.base import ROLES
 from fasteqa.report import html as H
 from fasteqa.runner import rundir
+from fasteqa.runner.episode import STAGES
 
 
 def _load_json(path: Path) -> dict[str, Any]:
@@ -103,12 +104,10 @@ def run_html(
     if cats:
         cat_rows, bars = [], []
         for name, c in cats.items():
-            value = next(
-                (c.get(k) for k in ("success_rate", "llm_match", "llm_score") if c.get(k) is not None), None
-            )
             metric = next(
                 (k for k in ("success_rate", "llm_match", "llm_score") if c.get(k) is not None), "-"
             )
+            value = c.get(metric)
             cat_rows.append((name, c.get("n"), metric, _pct(value)))
             bars.append((str(name), float(value or 0.0)))
         body.append(
@@ -127,9 +126,8 @@ def run_html(
 
     body.append("<h2>Step time per step</h2>")
     breakdown = summary.get("step_time_breakdown_s") or {}
-    order = ["render", "mapping", "planning", "perception", "reasoning"]
-    parts = [(k, float(breakdown[k])) for k in order if breakdown.get(k) is not None]
-    parts += [(k, float(v)) for k, v in sorted(breakdown.items()) if k not in order and v is not None]
+    parts = [(k, float(breakdown[k])) for k in STAGES if breakdown.get(k) is not None]
+    parts += [(k, float(v)) for k, v in sorted(breakdown.items()) if k not in STAGES and v is not None]
     total = summary.get("mean_step_time_s") or sum(v for _, v in parts)
     unit = "s"
     if total and total < 1.0:

@@ -220,12 +220,18 @@ class _StepReporter:
         self.steps = 0
 
     def on_step(self, record, obs, maps, doorways, frontiers) -> None:
-        if record.step_type != "spin" and record.action not in ("stop", "done"):
+        if counts_toward_budget(record):
             self.steps += 1
         self.sink(self.label, self.steps, self.budget)
 
     def on_end(self, result) -> None:
         pass
+
+
+def counts_toward_budget(record: Any) -> bool:
+    """Whether a step record is an exploration step (the ones the step budget limits): not a view
+    of the initial spin, not the final stop / done record."""
+    return record.step_type != "spin" and record.action not in ("stop", "done")
 
 
 def _save_traceback(episode_dir: Path, exc: BaseException) -> None:
@@ -295,7 +301,7 @@ def build_row(
     prediction = result.answer.answer
     # ``steps`` counts the exploration steps the budget limits (the agent's own count): not the
     # initial spin, not the final stop / done record. ``frames`` counts every record.
-    n_steps = sum(1 for s in result.steps if s.step_type != "spin" and s.action not in ("stop", "done"))
+    n_steps = sum(1 for s in result.steps if counts_toward_budget(s))
     stage_totals = Counter()
     step_calls = Counter()
     for s in result.steps:

@@ -49,7 +49,7 @@ def write_json_atomic(path: Path, data: Any) -> None:
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2, sort_keys=False, default=_json_default)
+            json.dump(data, f, indent=2, sort_keys=False, default=json_default)
             f.write("\n")
             f.flush()
             os.fsync(f.fileno())
@@ -59,7 +59,7 @@ def write_json_atomic(path: Path, data: Any) -> None:
         raise
 
 
-def _json_default(obj: Any) -> Any:
+def json_default(obj: Any) -> Any:
     """numpy scalars and arrays, tuples in dataclasses: make them JSON-able."""
     if hasattr(obj, "tolist"):
         return obj.tolist()
@@ -70,7 +70,7 @@ def _json_default(obj: Any) -> Any:
 
 def dumps_row(row: Mapping[str, Any]) -> str:
     """One results.jsonl line (without the newline); NaN/inf are written as null."""
-    return json.dumps(_finite(row), separators=(",", ":"), default=_json_default)
+    return json.dumps(_finite(row), separators=(",", ":"), default=json_default)
 
 
 def _finite(obj: Any) -> Any:
@@ -209,6 +209,21 @@ def first_difference(a: Any, b: Any, prefix: str = "") -> str | None:
     return None
 
 
+def read_config(out_dir: Path) -> dict[str, Any] | None:
+    """The config.json of a run directory (None when there is none); DataFormatError when it
+    cannot be read or is not a JSON object."""
+    cfg_path = Path(out_dir) / CONFIG_JSON
+    if not cfg_path.exists():
+        return None
+    try:
+        saved = json.loads(cfg_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise DataFormatError(f"unreadable run config ({e})", str(cfg_path)) from e
+    if not isinstance(saved, dict):
+        raise DataFormatError("run config is not a JSON object", str(cfg_path))
+    return saved
+
+
 def prepare(
     out_dir: Path, run_config: Mapping[str, Any], force: bool = False, must_exist: bool = False
 ) -> list[dict[str, Any]]:
@@ -225,11 +240,8 @@ def prepare(
     if must_exist and not cfg_path.exists():
         raise ConfigError(f"nothing to resume: {out_dir} has no {CONFIG_JSON}")
     rows: list[dict[str, Any]] = []
-    if cfg_path.exists():
-        try:
-            saved = json.loads(cfg_path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as e:
-            raise DataFormatError(f"unreadable run config ({e})", str(cfg_path)) from e
+    saved = read_config(out_dir)
+    if saved is not None:
         diff = identity_difference(saved, run_config)
         if diff and not force:
             raise ConfigError(
@@ -254,4 +266,4 @@ def prepare(
 
 
 def _jsonable(obj: Any) -> Any:
-    return json.loads(json.dumps(obj, default=_json_default))
+    return json.loads(json.dumps(obj, default=json_default))

@@ -19,12 +19,12 @@ from typing import Any
 
 from fasteqa.config import check_choice
 from fasteqa.errors import ConfigError, SceneError
+from fasteqa.sim import HM3D_ROOT_ENV
 from fasteqa.types import Question
 
 SIM_KINDS = ("procedural", "habitat")
 # Benchmark kinds (``fasteqa.bench.parse_spec``) whose scenes are HM3D scenes.
 HM3D_BENCHMARKS = ("hm-eqa", "mt-hm3d", "express", "a-eqa", "open-eqa")
-HM3D_ROOT_ENV = "FASTEQA_HM3D_ROOT"  # the same variable as fasteqa.sim.make_simulator reads
 
 
 @dataclass(frozen=True)

@@ -84,9 +84,3 @@ def rgb(name: str) -> RGB:
         return PALETTE[name]
     except KeyError as e:
         raise SceneError(f"unknown palette colour {name!r}; known: {', '.join(PALETTE)}") from e
-
-
-def rgb_u8(name: str) -> tuple[int, int, int]:
-    """The RGB of a palette colour name as 0..255 integers."""
-    r, g, b = rgb(name)
-    return round(r * 255), round(g * 255), round(b * 255)
