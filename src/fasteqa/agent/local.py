@@ -80,30 +80,24 @@ class LocalRelevance:
                 self._pending.append((det.room, goal))
         del self._pending[:-12]  # only recent sightings matter
 
+    def _turn(self, note: str) -> Action:
+        """One in-room look-around turn; the stop decider is asked before it."""
+        return Action(
+            "turn", "local-spin", turn_rad=math.radians(self.config.local_turn_deg), ask_stop=True, note=note
+        )
+
     def decide(self, ctx: StepContext) -> Action | None:
         cfg = self.config
         here = (ctx.pose.x, ctx.pose.y)
         if self._turns_left > 0:
             self._turns_left -= 1
-            return Action(
-                "turn",
-                "local-spin",
-                turn_rad=math.radians(cfg.local_turn_deg),
-                ask_stop=True,
-                note=f"looking around, {self._turns_left} turns left",
-            )
+            return self._turn(f"looking around, {self._turns_left} turns left")
         if self._inside is not None and not self._spun_near(self._inside, here):
             self._spins.append((self._inside, here))
             self._pending = [(r, g) for r, g in self._pending if r != self._inside]
             self._turns_left = max(cfg.local_max_turns - 1, 0)
             # The stop decider sees the current view first, then the agent turns.
-            return Action(
-                "turn",
-                "local-spin",
-                turn_rad=math.radians(cfg.local_turn_deg),
-                ask_stop=True,
-                note=f"inside the {self._inside}",
-            )
+            return self._turn(f"inside the {self._inside}")
         while self._pending:
             room, goal = self._pending.pop()
             if self._spun_near(room, goal) or math.dist(here, goal) < 1.0:
