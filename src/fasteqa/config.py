@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,9 +70,6 @@ class CameraConfig:
 # Sub-configs live next to the code they configure. They are referenced lazily here so that
 # importing ``fasteqa.config`` (for the check helpers above) never imports the sub-packages.
 
-POLICIES = ("fast-eqa", "fbe", "random", "blind")
-
-
 def _lazy_default(module: str, name: str):
     def make():
         return getattr(importlib.import_module(module), name)()
@@ -85,7 +82,8 @@ class FastEQAConfig:
     """Everything that determines an episode: world, mapping, memory, agent, perception."""
 
     policy: str = "fast-eqa"
-    """Exploration policy: fast-eqa (doorways + local relevance), fbe, random or blind."""
+    """Exploration policy, a name of ``fasteqa.agent.registry.POLICIES`` (fast-eqa, fbe, random,
+    blind, ...)."""
     seed: int = 0
     """Seed of every random choice the agent makes (random policy, tie breaks)."""
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -100,7 +98,8 @@ class FastEQAConfig:
     """Which backend serves each perception role, and the backends' settings."""
 
     def __post_init__(self) -> None:
-        check_choice("policy", self.policy, POLICIES)
+        # The policy family's registry (imported lazily: the core imports no family at load time).
+        importlib.import_module("fasteqa.agent.registry").POLICIES.get(self.policy)  # raises if unknown
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError(f"seed must be an integer, got {self.seed!r}")
 
@@ -153,26 +152,6 @@ def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) ->
         raise ConfigError(f"invalid config section {prefix or '<root>'!r}: {e}") from e
 
 
-def _ablation(**overrides: Any) -> Callable[[], FastEQAConfig]:
-    return lambda: FastEQAConfig().with_overrides(overrides)
-
-
-PRESETS: dict[str, Callable[[], FastEQAConfig]] = {
-    "fast-eqa": FastEQAConfig,
-    "fbe": _ablation(policy="fbe"),
-    "random": _ablation(policy="random"),
-    "blind": _ablation(policy="blind"),
-    # The paper's ablations (Table 5): without doorway frontiers, without CLIP (λ = 0), without
-    # VLM scoring (λ = 1), without chain of thought; and the memory-size sweep k = 1..6.
-    "no-doorways": _ablation(**{"agent.doorway_frontiers": False}),
-    "no-clip": _ablation(**{"agent.memory.lam": 0.0}),
-    "no-vlm": _ablation(**{"agent.memory.lam": 1.0}),
-    "no-cot": _ablation(**{"agent.chain_of_thought": False}),
-    **{f"k{k}": _ablation(**{"agent.memory.k": k}) for k in range(1, 7)},
-}
-
-
 def get_preset(name: str) -> FastEQAConfig:
-    """The named preset; ConfigError listing the valid names otherwise."""
-    check_choice("preset", name, tuple(PRESETS))
-    return PRESETS[name]()
+    """The named preset (``fasteqa.agent.registry.PRESETS``); ConfigError listing the valid names."""
+    return importlib.import_module("fasteqa.agent.registry").get_preset(name)

@@ -42,6 +42,19 @@ ROOM_TYPES = (
     "garage",
 )
 
+# Multiple-choice options are lettered A, B, C, ... in order (prompts, answers, reports).
+CHOICE_LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+
+
+def choice_letter(index: int) -> str:
+    """The letter of option ``index`` (0 -> "A")."""
+    return CHOICE_LETTERS[index]
+
+
+def format_choices(choices: tuple[str, ...] | list[str] | None, sep: str = "  ") -> str:
+    """"A. first  B. second ..." (empty for open questions)."""
+    return sep.join(f"{choice_letter(i)}. {c}" for i, c in enumerate(choices or ()))
+
 
 @dataclass(frozen=True)
 class Pose:
@@ -288,6 +301,59 @@ class Question:
     @property
     def is_multiple_choice(self) -> bool:
         return bool(self.choices)
+
+    def task(self, init_pose: Pose | None = None) -> EpisodeTask:
+        """What the agent is given (``init_pose``: the start the simulator resolved, else the
+        question's own)."""
+        return EpisodeTask(
+            self.question_id, self.scene_id, self.question, self.choices, init_pose or self.init_pose
+        )
+
+    def ground_truth(self) -> GroundTruth:
+        """What only the runner and the metrics see."""
+        return GroundTruth(
+            self.answer,
+            self.category,
+            self.targets,
+            self.rooms,
+            self.evidence,
+            self.gt_path_length_m,
+            self.extra_answers,
+            self.label,
+        )
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """What the agent receives for one episode: the question as asked, its options, the scene and
+    where to start. No answer, evidence or ground-truth path: those stay in ``GroundTruth``."""
+
+    question_id: str
+    scene_id: str
+    question: str
+    choices: tuple[str, ...] | None = None
+    init_pose: Pose | None = None
+    """Start pose in our world frame (None: the simulator's default start)."""
+
+    @property
+    def is_multiple_choice(self) -> bool:
+        return bool(self.choices)
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """The benchmark's answer and annotations of a question (runner and metrics only)."""
+
+    answer: str | None = None
+    """A letter for multiple choice, text for open questions."""
+    category: str = "other"
+    targets: tuple[str, ...] = ()
+    rooms: tuple[str, ...] = ()
+    evidence: tuple[int, ...] = ()
+    """Object ids whose sight answers the question (the simulator's instance ids)."""
+    gt_path_length_m: float | None = None
+    extra_answers: tuple[str, ...] = ()
+    label: str | None = None
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,14 @@ from fasteqa.agent.agent import Agent
 from fasteqa.agent.config import AgentConfig, MemoryConfig
 from fasteqa.agent.memory import BoundedMemory, MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
+from fasteqa.agent.registry import (
+    POLICIES,
+    PRESETS,
+    build_policy,
+    get_preset,
+    register_policy,
+    register_preset,
+)
 
 if TYPE_CHECKING:
     from fasteqa.config import FastEQAConfig
@@ -20,25 +28,14 @@ __all__ = [
     "EpisodeObserver",
     "MemoryConfig",
     "MemoryScorer",
+    "POLICIES",
+    "PRESETS",
     "build_agent",
     "build_policy",
+    "get_preset",
+    "register_policy",
+    "register_preset",
 ]
-
-
-def build_policy(config: FastEQAConfig, perception: Perception):
-    """The exploration policy named by ``config.policy``, with its strategies injected."""
-    from fasteqa.agent import policy as P
-
-    a = config.agent
-    if config.policy == "blind":
-        return P.BlindPolicy()
-    if config.policy == "random":
-        return P.RandomPolicy(a)
-    if config.policy == "fbe":
-        return P.FastEQAPolicy(P.PlainFrontiers(), None, a, name="fbe")
-    strategy = P.DoorwayFrontiers() if a.doorway_frontiers else P.PlainFrontiers()
-    local = P.LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
-    return P.FastEQAPolicy(strategy, local, a)
 
 
 def build_agent(config: FastEQAConfig, perception: Perception) -> Agent:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -29,6 +29,10 @@ from fasteqa.agent.exploration import (
 )
 from fasteqa.agent.local import LocalRelevance, room_goal
 from fasteqa.types import Question
+
+if TYPE_CHECKING:
+    from fasteqa.config import FastEQAConfig
+    from fasteqa.perception.base import Perception
 
 __all__ = [
     "Action",
@@ -149,3 +153,26 @@ class BlindPolicy:
 
     def decide(self, ctx: StepContext) -> Action:
         return Action("done", "blind")
+
+
+# ----------------------------------------------------------------------------- builders
+# Registered in ``fasteqa.agent.registry``: (FastEQAConfig, Perception) -> Policy.
+
+
+def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPolicy:
+    a = config.agent
+    strategy = DoorwayFrontiers() if a.doorway_frontiers else PlainFrontiers()
+    local = LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
+    return FastEQAPolicy(strategy, local, a)
+
+
+def build_fbe(config: FastEQAConfig, perception: Perception) -> FastEQAPolicy:
+    return FastEQAPolicy(PlainFrontiers(), None, config.agent, name="fbe")
+
+
+def build_random(config: FastEQAConfig, perception: Perception) -> RandomPolicy:
+    return RandomPolicy(config.agent)
+
+
+def build_blind(config: FastEQAConfig, perception: Perception) -> BlindPolicy:
+    return BlindPolicy()

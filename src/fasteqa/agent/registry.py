@@ -1,0 +1,81 @@
+"""The policy family: exploration policies and the named presets built on them.
+
+A policy is registered by the ``"module:function"`` of its builder, ``(FastEQAConfig, Perception)
+-> Policy``; ``FastEQAConfig.policy`` names one. A preset is a named set of config overrides
+(``fasteqa eval --preset NAME``). Adding a policy is its module plus one ``register_policy`` line;
+adding a preset is one ``register_preset`` line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from fasteqa.registry import Registry, load_target
+
+if TYPE_CHECKING:
+    from fasteqa.config import FastEQAConfig
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    name: str
+    target: str
+    """``"module:function"`` of the builder ``(FastEQAConfig, Perception) -> Policy``."""
+    help: str = ""
+
+
+@dataclass(frozen=True)
+class PresetSpec:
+    name: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    """Dotted config overrides applied to the defaults, e.g. ``{"agent.memory.k": 5}``."""
+    help: str = ""
+    target: str = "fasteqa.config:FastEQAConfig"
+    """The config class the overrides apply to."""
+
+
+POLICIES: Registry[PolicySpec] = Registry("policy")
+PRESETS: Registry[PresetSpec] = Registry("preset")
+
+
+def register_policy(name: str, target: str, help: str = "", replace: bool = False) -> PolicySpec:
+    return POLICIES.register(PolicySpec(name, target, help), replace=replace)
+
+
+def register_preset(name: str, help: str = "", replace: bool = False, **overrides: Any) -> PresetSpec:
+    return PRESETS.register(PresetSpec(name, dict(overrides), help), replace=replace)
+
+
+def get_preset(name: str) -> FastEQAConfig:
+    """The config of preset ``name``; ConfigError listing the valid names otherwise."""
+    spec = PRESETS.get(name)
+    config = load_target(spec.target)()
+    return config.with_overrides(spec.overrides) if spec.overrides else config
+
+
+def build_policy(config: FastEQAConfig, perception: Any) -> Any:
+    """The policy ``config.policy`` names, with its strategies injected."""
+    return POLICIES.load(config.policy)(config, perception)
+
+
+register_policy("fast-eqa", "fasteqa.agent.policy:build_fast_eqa", "doorway frontiers + local room relevance")
+register_policy("fbe", "fasteqa.agent.policy:build_fbe", "plain frontier-based exploration (baseline)")
+register_policy("random", "fasteqa.agent.policy:build_random", "random reachable waypoints (baseline)")
+register_policy("blind", "fasteqa.agent.policy:build_blind", "answers without exploring (baseline)")
+
+register_preset("fast-eqa", "FAST-EQA with the defaults")
+register_preset("fbe", "frontier-based exploration baseline", policy="fbe")
+register_preset("random", "random-waypoint baseline", policy="random")
+register_preset("blind", "no exploration (what the question alone gives away)", policy="blind")
+# The paper's ablations (Table 5): without doorway frontiers, without CLIP (λ = 0), without VLM
+# scoring (λ = 1), without chain of thought; and the memory-size sweep k = 1..6.
+register_preset(
+    "no-doorways", "ablation: plain frontiers instead of doorways", **{"agent.doorway_frontiers": False}
+)
+register_preset("no-clip", "ablation: λ = 0 (no CLIP relevance)", **{"agent.memory.lam": 0.0})
+register_preset("no-vlm", "ablation: λ = 1 (no VLM p(yes))", **{"agent.memory.lam": 1.0})
+register_preset("no-cot", "ablation: answer without chain of thought", **{"agent.chain_of_thought": False})
+for _k in range(1, 7):
+    register_preset(f"k{_k}", f"memory sweep: k = {_k} views per target", **{"agent.memory.k": _k})
