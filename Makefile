@@ -1,5 +1,6 @@
 # Quick start: `make demo` (set up and run the demo) and `make test` (set up and run the tests).
 PYTHON ?= python3
+TORCH_SPEC ?= torch==2.13.0
 VENV := .venv
 BIN := $(VENV)/bin
 CORE := $(VENV)/.installed-core
@@ -15,9 +16,11 @@ $(CORE): pyproject.toml | $(BIN)/python
 	$(BIN)/pip install -q -e .
 	touch $(CORE)
 
-# torch is pinned to the CPU build first so that transformers does not pull a CUDA build.
+# torch is installed before the extras so that transformers does not pick a torch of its own. Where
+# `pip install torch==2.13.0` would fetch a CUDA build (most machines), get the CPU wheel with
+# `pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu` (TORCH_SPEC below).
 $(DEV): $(CORE)
-	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q $(TORCH_SPEC)
 	$(BIN)/pip install -q -e '.[dev,hf,openai,ray]'
 	touch $(DEV)
 

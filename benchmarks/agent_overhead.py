@@ -50,7 +50,7 @@ def main() -> None:
             sim.reset()
             sim.observe()  # create the GL context outside the timed steps
             for q in (q for q in questions if q.scene_id == sim.scene_id):
-                result = agent.run(sim, q)
+                result = agent.run(sim, q.task())
                 for rec in result.steps[1:]:  # the first frame includes one-off JIT loading
                     for stage, s in rec.timings_s.items():
                         per_stage.setdefault(stage, []).append(s * 1000)

@@ -4,7 +4,7 @@
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/mapping_bench.py [--quick] [--json OUT]
 
 Frames come from ``fasteqa.sim.procedural.ProceduralSimulator(seed, assets="primitive")`` when it
-is importable, else from synthetic box houses ray-cast by ``fasteqa.mapping.synthetic``. The speed
+is importable, else from synthetic box houses ray-cast by ``synthetic_scenes``. The speed
 figures use a synthetic 20 x 20 m house with 3.5 m walls (a 20 x 20 x 3.7 m volume with the floor
 margin), 640x480 depth, hfov 120°, camera at 1.5 m pitched -30°.
 """
@@ -15,17 +15,20 @@ import argparse
 import json
 import math
 import os
+import sys
 import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# The synthetic box houses and the whole-volume reference are test fixtures (tests/fixtures/).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "fixtures"))
 
 import numpy as np  # noqa: E402
+from synthetic_scenes import camera_pose, grid_house, intrinsics  # noqa: E402
+from tsdf_reference import integrate_reference  # noqa: E402
 
 from fasteqa.mapping import Mapper, MappingConfig  # noqa: E402
-from fasteqa.mapping.bench import planning_step, warm_up  # noqa: E402
-from fasteqa.mapping.synthetic import camera_pose, grid_house, intrinsics  # noqa: E402
+from fasteqa.mapping.timing import planning_step, warm_up  # noqa: E402
 from fasteqa.mapping.tsdf import TSDFVolume  # noqa: E402
-from fasteqa.mapping.tsdf_reference import integrate_reference  # noqa: E402
 
 W, H = 640, 480
 K = intrinsics(W, H, 120.0)

@@ -279,8 +279,7 @@ def test_kill9_real_eval_and_rerun_gives_the_same_summary(tmp_path):
 
 def test_bench_mapping_writes_json_and_maps(tmp_path, capsys):
     import numpy as np
-
-    from fasteqa.mapping.synthetic import camera_pose, grid_house, intrinsics
+    from synthetic_scenes import camera_pose, grid_house, intrinsics
 
     scene = grid_house(2, 1, room_size_m=4.0, furniture=False)
     K = intrinsics(80, 60)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from enum import Enum
 
 import numpy as np
 
@@ -42,6 +43,57 @@ ROOM_TYPES = (
     "garage",
 )
 
+# The stages an agent step's wall time is split into (step logs, rows, summaries, reports).
+STAGES = ("render", "mapping", "planning", "perception", "reasoning")
+
+
+class ActionKind(str, Enum):
+    """What an agent step does: move along a path, turn in place, stop (the stop decider is
+    satisfied) or done (nothing left to explore)."""
+
+    MOVE = "move"
+    TURN = "turn"
+    STOP = "stop"
+    DONE = "done"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+class StepType(str, Enum):
+    """Why an agent step was taken (the step log's ``step_type``)."""
+
+    SPIN = "spin"
+    """A view of the initial 360° spin."""
+    GLOBAL = "global"
+    """Global relevance exploration: toward a doorway (narrow opening)."""
+    FRONTIER = "frontier"
+    """Toward a frontier, unseen space or floor detached from the map."""
+    LOCAL = "local"
+    """Local relevance exploration: toward a relevant room seen from outside."""
+    LOCAL_SPIN = "local-spin"
+    """Looking around inside a relevant room (the stop decider is asked first)."""
+    LOOK_AROUND = "look-around"
+    """Nothing left in the map: looking all round before giving up."""
+    OBSTRUCTION = "obstruction"
+    """Turning away from a blank or blocked view."""
+    EXPLORED = "explored"
+    """Nothing reachable is left to explore."""
+    RANDOM = "random"
+    """A random waypoint (the random baseline)."""
+    BLIND = "blind"
+    """No exploration at all (the blind baseline)."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+def counts_toward_budget(action: str, step_type: str) -> bool:
+    """The step-counting rule: exploration steps count toward the budget; views of the initial spin
+    and the final stop / done record do not."""
+    return step_type != StepType.SPIN and action not in (ActionKind.STOP, ActionKind.DONE)
+
+
 # Multiple-choice options are lettered A, B, C, ... in order (prompts, answers, reports).
 CHOICE_LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
@@ -52,7 +104,7 @@ def choice_letter(index: int) -> str:
 
 
 def format_choices(choices: tuple[str, ...] | list[str] | None, sep: str = "  ") -> str:
-    """"A. first  B. second ..." (empty for open questions)."""
+    """ "A. first  B. second ..." (empty for open questions)."""
     return sep.join(f"{choice_letter(i)}. {c}" for i, c in enumerate(choices or ()))
 
 
@@ -416,7 +468,9 @@ class StepRecord:
     step: int
     pose: Pose
     action: str
-    step_type: str  # "spin", "global", "local", "frontier", "obstruction", ...
+    """An ``ActionKind`` value."""
+    step_type: str
+    """A ``StepType`` value (policies may add their own)."""
     rooms_seen: tuple[str, ...] = ()
     target_scores: tuple[float, ...] = ()
     vqa_score: float | None = None
@@ -427,12 +481,17 @@ class StepRecord:
     goal: tuple[float, float] | None = None
     note: str = ""
 
+    @property
+    def counts_toward_budget(self) -> bool:
+        """Whether this is an exploration step (``counts_toward_budget``)."""
+        return counts_toward_budget(self.action, self.step_type)
+
 
 @dataclass(frozen=True, eq=False)
 class EpisodeResult:
     """The outcome of one episode (one row of results.jsonl, minus the metrics the runner adds)."""
 
-    question: Question
+    task: EpisodeTask
     parsed: ParsedQuestion
     answer: AnswerResult
     steps: tuple[StepRecord, ...]
@@ -441,5 +500,4 @@ class EpisodeResult:
     stopped: bool
     stop_reason: str
     path_length_m: float
-    first_evidence_step: int | None = None
     navigable_area_m2: float | None = None

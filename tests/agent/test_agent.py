@@ -10,6 +10,7 @@ from fasteqa.agent.episode import obstruction, visible_objects
 from fasteqa.agent.policy import DoorwayFrontiers, FastEQAPolicy, PlainFrontiers, room_goal
 from fasteqa.config import get_preset
 from fasteqa.perception.factory import build_perception
+from fasteqa.runner.episode import first_evidence_step
 from fasteqa.sim.procedural import ProceduralSimulator
 from fasteqa.types import Observation, Pose, Question
 
@@ -23,14 +24,14 @@ def sim(small_camera):
 
 def run(sim, config, question):
     perception = build_perception(config.perception)
-    return build_agent(config, perception).run(sim, question)
+    return build_agent(config, perception).run(sim, question.task())
 
 
 def test_episode_finds_evidence_and_answers(sim, small_config):
     q = question_about(sim, "sofa")
     result = run(sim, small_config, q)
     assert result.answer.answer == "A"
-    assert result.first_evidence_step is not None
+    assert first_evidence_step(result.steps, q.evidence) is not None
     steps = [s for s in result.steps if s.step_type != "spin"]
     assert len(steps) <= result.max_steps == int(math.sqrt(sim.navigable_area_m2) * 3)
     assert {s.step_type for s in result.steps} >= {"spin"}
@@ -91,7 +92,7 @@ def test_memory_bound_holds_over_a_500_step_run():
     perception = build_perception(config.perception)
     agent = build_agent(config, perception)
     with ProceduralSimulator(3, assets="primitive", camera=config.camera) as sim:
-        result = agent.run(sim, question_about(sim, "bed", qid="long"))
+        result = agent.run(sim, question_about(sim, "bed", qid="long").task())
     sizes = [len(s.memory) for s in result.steps]
     assert len(result.steps) == 500
     assert max(sizes) <= 2 * len(result.parsed.targets)

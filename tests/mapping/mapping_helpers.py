@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from fasteqa.mapping.synthetic import BoxScene, camera_pose, intrinsics
+from synthetic_scenes import BoxScene, camera_pose, intrinsics
 
 W, H = 160, 120
 

@@ -18,7 +18,7 @@ from fasteqa.mapping import MappingConfig
         ({"doorway_delta_m": 0.05}, "doorway_delta_m"),
         ({"dbscan_min_samples": 0}, "dbscan_min_samples"),
         ({"min_doorway_cluster_cells": 2.5}, "min_doorway_cluster_cells"),
-        ({"max_step_m": 0.0}, "max_step_m"),
+        ({"map_height_m": 0.0}, "map_height_m"),
         ({"unsafe_cost": 0.5}, "unsafe_cost"),
         ({"lintel_band_m": (2.5, 1.9)}, "lintel_band_m"),
         ({"lintel_band_m": "high"}, "lintel_band_m"),
@@ -32,7 +32,7 @@ def test_bad_values_are_rejected(kwargs, match):
 def test_defaults_follow_the_reference_code():
     cfg = MappingConfig()
     assert (cfg.voxel_size_m, cfg.truncation_voxels, cfg.free_height_m) == (0.1, 5, 0.4)
-    assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples, cfg.max_step_m) == (5.0, 3, 3.0)
+    assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples, cfg.truncation_voxels) == (5.0, 3, 5)
     assert cfg.truncation_m == pytest.approx(0.5)
 
 

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from mapping_helpers import explore
 from sklearn.cluster import DBSCAN
+from synthetic_scenes import corridor_house, grid_house
 
 from fasteqa.errors import SceneError
 from fasteqa.mapping import Mapper, MappingConfig
 from fasteqa.mapping.doorways import doorway_candidates, grid_dbscan
 from fasteqa.mapping.frontiers import frontier_cells
-from fasteqa.mapping.synthetic import corridor_house, grid_house
 
 
 def cell_of(maps, x, y):
@@ -159,3 +159,33 @@ def test_agent_outside_bounds(K):
         Mapper(scene.bounds).update((100.0, 0.0))
     with pytest.raises(SceneError, match="update"):
         _ = Mapper(scene.bounds).maps
+
+
+def test_growing_map_equals_a_fixed_map_on_the_same_lattice():
+    """``Mapper.around`` knows nothing of the scene: it starts around the agent and grows as views
+    reach further. On the same world lattice its maps equal those of a fixed map of the house."""
+    from mapping_helpers import K_SMALL, spin
+
+    scene = grid_house(3, 2, seed=4)
+    points = [(2.5, 2.5), (7.5, 2.5), (12.5, 7.5)]
+    fixed = Mapper(np.array([[-8.0, 23.0], [-8.0, 18.0], [0.0, 3.0]]), MappingConfig())
+    grown = Mapper.around(points[0], 0.0, MappingConfig())
+    shapes = []
+    for x, y in points:
+        for depth, T in spin(scene, x, y, K_SMALL, 8):
+            fixed.integrate(depth, K_SMALL, T)
+            grown.integrate(depth, K_SMALL, T)
+        fixed.update((x, y))
+        grown.update((x, y))
+        shapes.append(grown.maps.occupied.shape)
+    assert shapes[0] != shapes[-1]  # it grew on the way
+    a, b = fixed.maps, grown.maps
+    oi = round((b.origin[0] - a.origin[0]) / 0.1)
+    oj = round((b.origin[1] - a.origin[1]) / 0.1)
+    ni, nj = b.occupied.shape
+    assert oi >= 0 and oj >= 0
+    for name in ("occupied", "free", "explored", "reachable", "safe"):
+        part = getattr(a, name)[oi : oi + ni, oj : oj + nj]
+        assert np.array_equal(part, getattr(b, name)), name
+        assert getattr(a, name).sum() == part.sum(), name  # nothing outside the grown map
+    assert [f.center_xy for f in fixed.doorways()] == [f.center_xy for f in grown.doorways()]

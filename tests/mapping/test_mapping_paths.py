@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 from mapping_helpers import explore
+from synthetic_scenes import grid_house
 
 from fasteqa.mapping import Mapper, MappingConfig
 from fasteqa.mapping.paths import astar, line_clear, simplify, walk
-from fasteqa.mapping.synthetic import grid_house
 
 
 def segment_cells(mapper: Mapper, a, b) -> list[tuple[int, int]]:
@@ -43,9 +43,9 @@ def test_path_through_the_door_never_crosses_obstacles(K):
         assert math.dist(pos, (x, y)) <= step_max + 1e-9
         assert all(maps.reachable[c] for c in segment_cells(mapper, pos, (x, y)))
         assert abs(math.atan2(y - pos[1], x - pos[0]) - yaw) < 1e-9
-    x, y, _ = mapper.step_toward(path)
-    assert math.dist(pos, (x, y)) <= mapper.config.max_step_m + 1e-9
-    x, y, yaw = mapper.step_toward(path, face_xy=(2.0, 5.0))
+    x, y, _ = mapper.step_toward(path, 3.0)
+    assert math.dist(pos, (x, y)) <= 3.0 + 1e-9
+    x, y, yaw = mapper.step_toward(path, 3.0, face_xy=(2.0, 5.0))
     assert abs(yaw - math.atan2(5.0 - y, 2.0 - x)) < 1e-9
 
 

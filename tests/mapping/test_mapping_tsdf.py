@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from mapping_helpers import H, W, spin
+from synthetic_scenes import camera_pose, corridor_house, grid_house
+from tsdf_reference import integrate_reference
 
 from fasteqa.errors import ConfigError, SceneError
 from fasteqa.mapping import MappingConfig, TSDFVolume
-from fasteqa.mapping.synthetic import camera_pose, corridor_house, grid_house
-from fasteqa.mapping.tsdf_reference import integrate_reference
 
 
 def occupancy_slice(vol: TSDFVolume, height_m: float) -> np.ndarray:

@@ -40,4 +40,12 @@ __all__ = [
 
 def build_agent(config: FastEQAConfig, perception: Perception) -> Agent:
     """An agent for ``config`` using ``perception`` for every model role."""
-    return Agent(build_policy(config, perception), perception, config.agent, config.mapping, seed=config.seed)
+    return Agent(
+        build_policy(config, perception),
+        perception,
+        config.agent,
+        config.mapping,
+        room_vocabulary=config.perception.room_vocabulary,
+        seed=config.seed,
+        camera_height_m=config.camera.height_m,
+    )

@@ -5,8 +5,6 @@ from __future__ import annotations
 import math
 from collections import Counter
 
-import numpy as np
-
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.episode import Episode, StageTimer
 from fasteqa.agent.observer import EpisodeObserver
@@ -15,7 +13,7 @@ from fasteqa.agent.question import parse_question
 from fasteqa.mapping import Mapper, MappingConfig
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Perception
 from fasteqa.sim.base import Simulator
-from fasteqa.types import EpisodeResult, Question
+from fasteqa.types import ActionKind, EpisodeResult, EpisodeTask, StepType
 
 
 class Agent:
@@ -29,6 +27,7 @@ class Agent:
         mapping: MappingConfig,
         room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY,
         seed: int = 0,
+        camera_height_m: float = 1.5,
     ):
         self.policy = policy
         self.perception = perception
@@ -36,28 +35,36 @@ class Agent:
         self.mapping = mapping
         self.room_vocabulary = room_vocabulary
         self.seed = seed
+        self.camera_height_m = camera_height_m
+        """The camera's height above the floor: where the agent's own map puts the floor."""
 
     def step_budget(self, navigable_area_m2: float) -> int:
-        budget = max(1, int(math.sqrt(navigable_area_m2) * self.config.budget_factor))
-        return min(budget, self.config.max_steps) if self.config.max_steps else budget
+        return self.config.step_budget(navigable_area_m2)
 
     def run(
-        self, sim: Simulator, question: Question, observer: EpisodeObserver | None = None
+        self, sim: Simulator, task: EpisodeTask, observer: EpisodeObserver | None = None
     ) -> EpisodeResult:
         """One episode: parse the question, spin to seed the map, explore until the stop decider is
         satisfied, nothing is left or the budget is spent, then answer from the memory."""
+        if not isinstance(task, EpisodeTask):
+            raise TypeError(
+                f"Agent.run takes an EpisodeTask (e.g. question.task()), got {type(task).__name__}: "
+                "the agent never sees a benchmark question's answer or evidence"
+            )
         timer, calls = StageTimer(), Counter()
-        self.policy.reset(question, self.seed)
+        self.policy.reset(task, self.seed)
         with timer("reasoning"):
-            parsed = parse_question(self.perception.parser, question)  # targets T, rooms R
+            parsed = parse_question(self.perception.parser, task)  # targets T, rooms R
         calls["parser"] += 1
         self.perception.bind_scene(sim.metadata)
         with timer("render"):
-            obs = sim.reset(question.init_pose)
-        mapper = Mapper(np.asarray(sim.metadata.bounds, dtype=np.float64), self.mapping)
+            obs = sim.reset(task.init_pose)
+        # The agent's own map, sized from what it sees: it starts around the agent and grows.
+        floor_z = float(obs.T_world_camera[2, 3]) - self.camera_height_m
+        mapper = Mapper.around((obs.pose.x, obs.pose.y), floor_z, self.mapping)
         ep = Episode(
             sim,
-            question,
+            task,
             parsed,
             obs,
             self.perception,
@@ -73,13 +80,13 @@ class Agent:
         if self.policy.explores:
             for _ in range(self.config.spin_views):  # a 360° spin seeds the map
                 ep.sense()
-                ep.act(Action("turn", "spin", turn_rad=2 * math.pi / self.config.spin_views))
+                ep.act(Action(ActionKind.TURN, StepType.SPIN, turn_rad=2 * math.pi / self.config.spin_views))
             while ep.steps < ep.budget:
                 ctx = ep.sense()  # map, rooms in view, relevance per target, memory
                 action = ep.decide(ctx)  # local relevance step, else the doorway / frontier queue
                 if ep.stop_requested(action):  # the stop decider says the memory suffices
                     break
-                if action.kind == "done":  # nothing left to explore
+                if action.kind == ActionKind.DONE:  # nothing left to explore
                     ep.stop_reason = "explored"
                     ep.record(action)
                     break

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from fasteqa.config import ConfigError, check_positive, check_range
@@ -72,6 +73,12 @@ class AgentConfig:
     """A view whose central median depth is below this (or blank) triggers a turn."""
     chain_of_thought: bool = True
     """Answer with a chain-of-thought prompt (False for the paper's ablation)."""
+
+    def step_budget(self, navigable_area_m2: float) -> int:
+        """The step budget of an episode: int(sqrt(area) · budget_factor), at least 1, capped by
+        ``max_steps`` (the one definition; the runner's progress total uses it too)."""
+        budget = max(1, int(math.sqrt(max(navigable_area_m2, 0.0)) * self.budget_factor))
+        return min(budget, self.max_steps) if self.max_steps else budget
 
     def __post_init__(self) -> None:
         check_positive("agent.budget_factor", self.budget_factor)

@@ -21,9 +21,17 @@ from fasteqa.agent.policy import Action, Policy, StepContext
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
 from fasteqa.sim.base import Simulator
-from fasteqa.types import EpisodeResult, Observation, ParsedQuestion, Question, StepRecord
-
-STAGES = ("render", "mapping", "planning", "perception", "reasoning")
+from fasteqa.types import (
+    STAGES,
+    ActionKind,
+    EpisodeResult,
+    EpisodeTask,
+    Observation,
+    ParsedQuestion,
+    StepRecord,
+    StepType,
+    counts_toward_budget,
+)
 
 
 @dataclass
@@ -52,7 +60,7 @@ class Episode:
     def __init__(
         self,
         sim: Simulator,
-        question: Question,
+        task: EpisodeTask,
         parsed: ParsedQuestion,
         obs: Observation,
         perception: Perception,
@@ -65,7 +73,7 @@ class Episode:
         calls: Counter,
         observer: EpisodeObserver | None = None,
     ):
-        self.sim, self.question, self.parsed, self.obs = sim, question, parsed, obs
+        self.sim, self.task, self.parsed, self.obs = sim, task, parsed, obs
         self.perception, self.policy, self.config, self.mapper = perception, policy, config, mapper
         self.budget, self.room_vocabulary, self.observer = budget, room_vocabulary, observer
         self.timer, self.calls = timer, calls
@@ -73,7 +81,6 @@ class Episode:
         self.records: list[StepRecord] = []
         self.steps = 0  # exploration steps taken (the initial spin does not count)
         self.path_length_m = 0.0
-        self.first_evidence: int | None = None
         self.stopped, self.stop_reason = False, "budget"
         self._pending: StepRecord | None = None
         self._memory_changed = False
@@ -94,15 +101,12 @@ class Episode:
         with t("perception"):
             rooms = p.room_classifier.classify(obs, self.room_vocabulary)
             clip = p.target_relevance.score(obs, [target.text for target in self.parsed.targets])
-            vqa = p.question_relevance.p_yes(obs, self.question.question)
+            vqa = p.question_relevance.p_yes(obs, self.task.question)
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
         ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms)
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
             self.policy.observe(ctx)
-        visible = visible_objects(obs)
-        if self.first_evidence is None and set(self.question.evidence) & set(visible):
-            self.first_evidence = self.steps
         self._pending = StepRecord(
             step=self.frame,
             pose=obs.pose,
@@ -111,7 +115,7 @@ class Episode:
             rooms_seen=tuple(d.room for d in rooms),
             target_scores=tuple(round(float(c), 4) for c in clip),
             vqa_score=round(float(vqa), 4),
-            visible_objects=visible,
+            visible_objects=visible_objects(obs),
         )
         return ctx
 
@@ -132,12 +136,12 @@ class Episode:
             return False
         with self.timer("reasoning"):
             decision = self.perception.reasoner.should_stop(
-                self.question, self.parsed, self.memory.views(), self.obs
+                self.task, self.parsed, self.memory.views(), self.obs
             )
         self.calls["stop"] += 1
         if decision.stop:
             self.stopped, self.stop_reason = True, "decider"
-            self.record(Action("stop", action.step_type, note=decision.reasoning[:500]))
+            self.record(Action(ActionKind.STOP, action.step_type, note=decision.reasoning[:500]))
         return decision.stop
 
     # ------------------------------------------------------------------ act
@@ -145,7 +149,7 @@ class Episode:
     def act(self, action: Action) -> None:
         """Execute a move (leg by leg, collision-checked by the simulator) or a turn; observe."""
         with self.timer("render"):
-            if action.kind == "move":
+            if action.kind == ActionKind.MOVE:
                 moved, blocked = follow(self.sim, action.legs_xy, self.config.max_step_m)
                 self.path_length_m += moved
                 goal = action.frontier_xy
@@ -156,7 +160,7 @@ class Episode:
                 self.obs = self.sim.observe()
             else:
                 self.obs = self.sim.turn(action.turn_rad)
-        if action.step_type != "spin":
+        if counts_toward_budget(action.kind, action.step_type):
             self.steps += 1
         self.record(action)
 
@@ -184,7 +188,7 @@ class Episode:
         """Answer from the memory (chain of thought unless switched off) and close the episode."""
         with self.timer("reasoning"):
             answer = self.perception.reasoner.answer(
-                self.question, self.parsed, self.memory.views(), chain_of_thought=self.config.chain_of_thought
+                self.task, self.parsed, self.memory.views(), chain_of_thought=self.config.chain_of_thought
             )
         self.calls["answer"] += 1
         if self.records:  # the answer's time and calls belong to the last step
@@ -195,7 +199,7 @@ class Episode:
                 timings_s={k: last.timings_s.get(k, 0.0) + v for k, v in self.timer.lap().items()},
             )
         result = EpisodeResult(
-            question=self.question,
+            task=self.task,
             parsed=self.parsed,
             answer=answer,
             steps=tuple(self.records),
@@ -204,7 +208,6 @@ class Episode:
             stopped=self.stopped,
             stop_reason=self.stop_reason,
             path_length_m=self.path_length_m,
-            first_evidence_step=self.first_evidence,
             navigable_area_m2=self.sim.navigable_area_m2,
         )
         if self.observer is not None:
@@ -230,7 +233,9 @@ def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:
     centre = obs.depth[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3]
     valid = centre[centre > 0]
     if valid.size < 0.1 * centre.size or float(np.median(valid)) < cfg.obstruction_depth_m:
-        return Action("turn", "obstruction", turn_rad=math.pi / 2, note="view blocked or blank")
+        return Action(
+            ActionKind.TURN, StepType.OBSTRUCTION, turn_rad=math.pi / 2, note="view blocked or blank"
+        )
     return None
 
 

@@ -15,20 +15,21 @@ from typing import Protocol
 import numpy as np
 from scipy import ndimage
 
-from fasteqa.mapping import Frontier, Mapper, Path
+from fasteqa.mapping import Frontier, Mapper, PlannedPath
 from fasteqa.perception.base import RoomDetection
-from fasteqa.types import Observation, ParsedQuestion, Pose
+from fasteqa.types import ActionKind, Observation, ParsedQuestion, Pose, StepType
 
 
 @dataclass(frozen=True)
 class Action:
-    """What to do next. kind: "move" (along legs_xy), "turn" (by turn_rad) or "done".
+    """What to do next: move (along legs_xy), turn (by turn_rad) or done (nothing left).
 
     A move follows ``legs_xy`` ((N, 2) world metres, the planned path cut to at most one step's
     length) leg by leg; ``goal_xy`` is where it ends."""
 
-    kind: str
+    kind: ActionKind
     step_type: str
+    """A ``StepType`` (policies may use their own strings)."""
     goal_xy: tuple[float, float] | None = None
     legs_xy: np.ndarray | None = None
     turn_rad: float = 0.0
@@ -49,10 +50,12 @@ class StepContext:
     rooms_seen: Sequence[RoomDetection]
 
 
-def move_along(path: Path, max_step_m: float, step_type: str, **kwargs) -> Action:
+def move_along(path: PlannedPath, max_step_m: float, step_type: str, **kwargs) -> Action:
     """A move along ``path`` for at most ``max_step_m`` metres (several straight legs)."""
     legs = cut_path(path.waypoints_xy, max_step_m)
-    return Action("move", step_type, (float(legs[-1, 0]), float(legs[-1, 1])), legs_xy=legs, **kwargs)
+    return Action(
+        ActionKind.MOVE, step_type, (float(legs[-1, 0]), float(legs[-1, 1])), legs_xy=legs, **kwargs
+    )
 
 
 def cut_path(waypoints_xy: np.ndarray, max_length_m: float) -> np.ndarray:
@@ -126,11 +129,11 @@ def global_step(mapper: Mapper, strategy: FrontierStrategy, pose: Pose, max_step
         return move_along(
             path,
             max_step_m,
-            "global" if frontier.kind == "doorway" else "frontier",
+            StepType.GLOBAL if frontier.kind == "doorway" else StepType.FRONTIER,
             note=f"{frontier.kind} at ({frontier.center_xy[0]:.1f}, {frontier.center_xy[1]:.1f})",
             frontier_xy=frontier.center_xy,
         )
-    return Action("done", "explored", note="no reachable doorway or frontier left")
+    return Action(ActionKind.DONE, StepType.EXPLORED, note="no reachable doorway or frontier left")
 
 
 def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 4) -> Action | None:
@@ -165,7 +168,11 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
         mapper.mark_visited(goal)
         return None
     return move_along(
-        path, max_step_m, "frontier", note=f"unseen space at ({goal[0]:.1f}, {goal[1]:.1f})", frontier_xy=goal
+        path,
+        max_step_m,
+        StepType.FRONTIER,
+        note=f"unseen space at ({goal[0]:.1f}, {goal[1]:.1f})",
+        frontier_xy=goal,
     )
 
 
@@ -192,8 +199,8 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
     f = min(1.0, max_step_m / max(best_d, 1e-9))
     end = (pose.x + f * (best[0] - pose.x), pose.y + f * (best[1] - pose.y))
     return Action(
-        "move",
-        "frontier",
+        ActionKind.MOVE,
+        StepType.FRONTIER,
         end,
         legs_xy=np.array([end]),
         frontier_xy=best,

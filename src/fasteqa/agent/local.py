@@ -11,7 +11,7 @@ from scipy import ndimage
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.exploration import Action, StepContext, move_along
 from fasteqa.perception.base import RoomHeatmap
-from fasteqa.types import Observation
+from fasteqa.types import ActionKind, Observation, StepType
 
 
 def room_goal(obs: Observation, heat: np.ndarray, threshold: float) -> tuple[float, float] | None:
@@ -83,7 +83,11 @@ class LocalRelevance:
     def _turn(self, note: str) -> Action:
         """One in-room look-around turn; the stop decider is asked before it."""
         return Action(
-            "turn", "local-spin", turn_rad=math.radians(self.config.local_turn_deg), ask_stop=True, note=note
+            ActionKind.TURN,
+            StepType.LOCAL_SPIN,
+            turn_rad=math.radians(self.config.local_turn_deg),
+            ask_stop=True,
+            note=note,
         )
 
     def decide(self, ctx: StepContext) -> Action | None:
@@ -116,7 +120,7 @@ class LocalRelevance:
             return move_along(
                 path,
                 cfg.max_step_m,
-                "local",
+                StepType.LOCAL,
                 note=f"toward the {room} at ({goal[0]:.1f}, {goal[1]:.1f})",
             )
         return None

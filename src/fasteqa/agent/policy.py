@@ -28,7 +28,7 @@ from fasteqa.agent.exploration import (
     unseen_space_step,
 )
 from fasteqa.agent.local import LocalRelevance, room_goal
-from fasteqa.types import Question
+from fasteqa.types import ActionKind, EpisodeTask, StepType
 
 if TYPE_CHECKING:
     from fasteqa.config import FastEQAConfig
@@ -53,7 +53,7 @@ class Policy(Protocol):
     name: str
     explores: bool
 
-    def reset(self, question: Question, seed: int) -> None:
+    def reset(self, task: EpisodeTask, seed: int) -> None:
         """Forget everything from the previous episode."""
         ...
 
@@ -76,7 +76,7 @@ class FastEQAPolicy:
     _turns_left: int = 0
     _look_spots: list[tuple[float, float]] = field(default_factory=list)
 
-    def reset(self, question: Question, seed: int) -> None:
+    def reset(self, task: EpisodeTask, seed: int) -> None:
         self._turns_left = 0
         self._look_spots.clear()
         if self.local is not None:
@@ -92,7 +92,7 @@ class FastEQAPolicy:
             if action is not None:
                 return action
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
-        if action.kind != "done":
+        if action.kind != ActionKind.DONE:
             self._turns_left = 0
             return action
         # Nothing left in the map: look all round here first (new openings may come into view),
@@ -104,7 +104,10 @@ class FastEQAPolicy:
         if self._turns_left > 0:
             self._turns_left -= 1
             return Action(
-                "turn", "look-around", turn_rad=math.pi / 2, note="no goal in the map; looking around"
+                ActionKind.TURN,
+                StepType.LOOK_AROUND,
+                turn_rad=math.pi / 2,
+                note="no goal in the map; looking around",
             )
         return unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
 
@@ -118,9 +121,9 @@ class RandomPolicy:
     explores: bool = True
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
 
-    def reset(self, question: Question, seed: int) -> None:
+    def reset(self, task: EpisodeTask, seed: int) -> None:
         # Per-episode stream: the same seed and question give the same waypoints in any order.
-        self.rng = np.random.default_rng([seed, zlib.crc32(question.question_id.encode())])
+        self.rng = np.random.default_rng([seed, zlib.crc32(task.question_id.encode())])
 
     def observe(self, ctx: StepContext) -> None:
         pass
@@ -129,13 +132,13 @@ class RandomPolicy:
         maps = ctx.mapper.maps
         cells = np.argwhere(maps.reachable)
         if len(cells) == 0:
-            return Action("turn", "random", turn_rad=math.pi / 2)
+            return Action(ActionKind.TURN, StepType.RANDOM, turn_rad=math.pi / 2)
         for _ in range(5):
             i, j = cells[int(self.rng.integers(len(cells)))]
             path = ctx.mapper.plan((ctx.pose.x, ctx.pose.y), ctx.mapper.to_world((int(i), int(j))))
             if path is not None and path.length_m > 0.3:
-                return move_along(path, self.config.max_step_m, "random")
-        return Action("turn", "random", turn_rad=math.pi / 2)
+                return move_along(path, self.config.max_step_m, StepType.RANDOM)
+        return Action(ActionKind.TURN, StepType.RANDOM, turn_rad=math.pi / 2)
 
 
 @dataclass
@@ -145,14 +148,14 @@ class BlindPolicy:
     name: str = "blind"
     explores: bool = False
 
-    def reset(self, question: Question, seed: int) -> None:
+    def reset(self, task: EpisodeTask, seed: int) -> None:
         pass
 
     def observe(self, ctx: StepContext) -> None:
         pass
 
     def decide(self, ctx: StepContext) -> Action:
-        return Action("done", "blind")
+        return Action(ActionKind.DONE, StepType.BLIND)
 
 
 # ----------------------------------------------------------------------------- builders

@@ -6,12 +6,12 @@ import logging
 
 from fasteqa.errors import ModelResponseError
 from fasteqa.perception.base import QuestionParser
-from fasteqa.types import ParsedQuestion, Question, Target
+from fasteqa.types import EpisodeTask, ParsedQuestion, Target
 
 log = logging.getLogger(__name__)
 
 
-def parse_question(parser: QuestionParser, question: Question) -> ParsedQuestion:
+def parse_question(parser: QuestionParser, question: EpisodeTask) -> ParsedQuestion:
     """Parse with the configured parser; fall back to the lexical parser when the model fails.
 
     The result always has at least one target: when nothing could be extracted, the question

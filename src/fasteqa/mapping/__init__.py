@@ -1,6 +1,6 @@
 """Mapping and exploration core: TSDF fusion, 2D maps, doorway frontiers, frontiers and paths.
 
-Arrays in, arrays out: this package imports only numpy, scipy, numba and scikit-learn (never the
+Arrays in, arrays out: this package imports only numpy, scipy and numba (never the
 simulator or perception). ``Mapper`` is the facade the agent uses.
 """
 
@@ -12,7 +12,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from fasteqa.mapping.config import MappingConfig  # noqa: E402
-from fasteqa.mapping.mapper import Frontier, Mapper, Maps2D, Path  # noqa: E402
+from fasteqa.mapping.mapper import Frontier, Mapper, Maps2D, PlannedPath  # noqa: E402
 from fasteqa.mapping.tsdf import TSDFVolume  # noqa: E402
 
-__all__ = ["Frontier", "Mapper", "MappingConfig", "Maps2D", "Path", "TSDFVolume"]
+__all__ = ["Frontier", "Mapper", "MappingConfig", "Maps2D", "PlannedPath", "TSDFVolume"]

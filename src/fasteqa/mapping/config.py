@@ -81,8 +81,11 @@ class MappingConfig:
     """Doorways and frontiers whose centre lies within this of a visited point are done."""
     snap_radius_m: float = 1.0
     """Cluster centres are snapped to a reachable cell at most this far away, or dropped."""
-    max_step_m: float = 3.0
-    """Longest straight move ``Mapper.step_toward`` returns, metres."""
+    map_height_m: float = 3.0
+    """Height above the floor that the agent's own map covers (``Mapper.around``)."""
+    grow_step_m: float = 4.0
+    """``Mapper.around`` maps grow when a view reaches beyond them: by what the view needs plus
+    this much on that side (fewer, larger reallocations)."""
     plan_window_margin_m: float = 3.0
     """A* first searches the box around start and goal grown by this; then the whole map."""
 
@@ -136,7 +139,8 @@ class MappingConfig:
             check_range(f"mapping.{name}", getattr(self, name), 0.0, 1e6)
         check_positive("mapping.visited_radius_m", self.visited_radius_m)
         check_positive("mapping.snap_radius_m", self.snap_radius_m)
-        check_positive("mapping.max_step_m", self.max_step_m)
+        check_positive("mapping.map_height_m", self.map_height_m)
+        check_range("mapping.grow_step_m", self.grow_step_m, 0.0, 1e3)
         check_range("mapping.plan_window_margin_m", self.plan_window_margin_m, 0.0, 1e6)
 
     @property

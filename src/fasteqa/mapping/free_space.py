@@ -104,6 +104,17 @@ class GridMaps:
         self._radius_cells = config.agent_radius_m / config.voxel_size_m + 0.5
         self._erosion = disc_structure(self._radius_cells)
 
+    def pad(self, before: tuple[int, int], after: tuple[int, int]) -> None:
+        """Follow ``TSDFVolume.pad_xy``: grow every map by the same cells (new cells unobserved).
+        The erosion next to the old border stays exact: outside was not traversable either."""
+        pad = ((before[0], after[0]), (before[1], after[1]))
+        for name in ("occupied", "free", "init_disc", "clear"):
+            setattr(self, name, np.pad(getattr(self, name), pad, constant_values=False))
+        self.shape = self.occupied.shape
+        if self.observed_box is not None:
+            i0, i1, j0, j1 = self.observed_box
+            self.observed_box = (i0 + before[0], i1 + before[0], j0 + before[1], j1 + before[1])
+
     def set_init_disc(self, cell: tuple[int, int]) -> tuple[int, int, int, int]:
         """Mark the disc of ``init_clearance_m`` around ``cell`` traversable; returns its box."""
         r = self.config.init_clearance_m / self.config.voxel_size_m

@@ -63,7 +63,7 @@ class Frontier:
 
 
 @dataclass(frozen=True, eq=False)
-class Path:
+class PlannedPath:
     """waypoints_xy: (N, 2) world metres from the start to the goal; length_m along them."""
 
     waypoints_xy: np.ndarray
@@ -72,10 +72,16 @@ class Path:
 
 class Mapper:
     """TSDF mapping, 2D maps, doorway and frontier queues and path planning over ``bounds``
-    ((3, 2) metres, z from the floor). Arrays in, arrays out: no simulator, no perception."""
+    ((3, 2) metres, z from the floor). Arrays in, arrays out: no simulator, no perception.
 
-    def __init__(self, bounds: np.ndarray, config: MappingConfig | None = None):
+    ``Mapper(bounds)`` maps a fixed box (a camera outside it is a SceneError);
+    ``Mapper.around(xy, floor_z)`` is the agent's own map: it starts around the agent and grows
+    whenever a view reaches beyond it, so nothing about the scene needs to be known in advance."""
+
+    def __init__(self, bounds: np.ndarray, config: MappingConfig | None = None, grow: bool = False):
         self.config = config if config is not None else MappingConfig()
+        self.grow = grow
+        """Whether the map grows to hold every view (``around``) instead of staying fixed."""
         self.volume = TSDFVolume(bounds, self.config)
         self.grid = GridMaps(self.volume, self.config)
         self.origin = (float(self.volume.origin[0]), float(self.volume.origin[1]))
@@ -88,6 +94,39 @@ class Mapper:
         self._trail: list[tuple[float, float]] = []  # agent positions, for the "far from visited" term
         self._doorways: list[Frontier] | None = None
         self._frontiers: list[Frontier] | None = None
+
+    @classmethod
+    def around(cls, xy: tuple[float, float], floor_z: float, config: MappingConfig | None = None) -> Mapper:
+        """A growing map that starts around ``xy`` (metres) on the floor at height ``floor_z``.
+        Its cells lie on the world lattice of ``voxel_size_m``, so growth never moves a cell."""
+        cfg = config if config is not None else MappingConfig()
+        r = cfg.grow_step_m + cfg.voxel_size_m
+        z = (floor_z, floor_z + cfg.map_height_m)
+        bounds = np.array([[xy[0] - r, xy[0] + r], [xy[1] - r, xy[1] + r], z])
+        return cls(_lattice_box(bounds, cfg.voxel_size_m), cfg, grow=True)
+
+    def _cover(self, T_world_camera: np.ndarray) -> None:
+        """Grow the map (``grow`` only) so that it holds all a view at this pose can reach."""
+        cfg, vol = self.config, self.volume
+        reach = cfg.integrate_max_depth_m + cfg.truncation_m + 3 * cfg.voxel_size_m
+        cam = np.asarray(T_world_camera, dtype=np.float64)[:2, 3]
+        lo, hi = cam - reach, cam + reach
+        if np.all(lo >= vol.bounds[:2, 0]) and np.all(hi <= vol.bounds[:2, 1]):
+            return
+        v, step = cfg.voxel_size_m, cfg.grow_step_m
+        before = [int(math.ceil((vol.bounds[a, 0] - lo[a] + step) / v - 1e-9)) if lo[a] < vol.bounds[a, 0]
+                  else 0 for a in (0, 1)]
+        after = [int(math.ceil((hi[a] - vol.bounds[a, 1] + step) / v - 1e-9)) if hi[a] > vol.bounds[a, 1]
+                 else 0 for a in (0, 1)]
+        vol.pad_xy((before[0], before[1]), (after[0], after[1]))
+        self.grid.pad((before[0], before[1]), (after[0], after[1]))
+        self.origin = (float(vol.origin[0]), float(vol.origin[1]))
+        if self._dirty is not None:
+            i0, i1, j0, j1 = self._dirty
+            self._dirty = (i0 + before[0], i1 + before[0], j0 + before[1], j1 + before[1])
+        if self._agent_cell is not None:
+            self._agent_cell = (self._agent_cell[0] + before[0], self._agent_cell[1] + before[1])
+        self._maps, self._doorways, self._frontiers = None, None, None
 
     # ------------------------------------------------------------------ frames and cells
     def to_cell(self, xy: tuple[float, float]) -> tuple[int, int]:
@@ -104,7 +143,9 @@ class Mapper:
     # ------------------------------------------------------------------ mapping
     def integrate(self, depth: np.ndarray, K: np.ndarray, T_world_camera: np.ndarray) -> None:
         """Fuse a depth frame ((H, W) z-depth metres; 0/NaN/inf/too far ignored). SceneError when
-        the camera lies outside the bounds."""
+        the camera lies outside a fixed map's bounds (a growing map grows instead)."""
+        if self.grow:
+            self._cover(T_world_camera)
         box = self.volume.integrate(depth, K, T_world_camera)
         if box is not None:
             self._dirty = union_box(self._dirty, (int(box[0]), int(box[1]), int(box[2]), int(box[3])))
@@ -285,7 +326,7 @@ class Mapper:
         cell = self._snap_cell(self.to_cell(xy))
         return None if cell is None else self.to_world(cell)
 
-    def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> Path | None:
+    def plan(self, start_xy: tuple[float, float], goal_xy: tuple[float, float]) -> PlannedPath | None:
         """Shortest 8-connected path on the reachable cells (safe ones preferred) from the start to
         the safe (else reachable) cell nearest the goal; None when there is none. The first
         waypoint is ``start_xy`` itself."""
@@ -309,7 +350,7 @@ class Mapper:
         pts = np.vstack([np.asarray(start_xy, dtype=np.float64)[None], pts[1:]] if len(pts) > 1
                         else [np.asarray(start_xy, dtype=np.float64)[None], pts])
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
-        return Path(pts, length)
+        return PlannedPath(pts, length)
 
     def _plan_in(self, box, start, goal) -> np.ndarray:
         i0, i1, j0, j1 = box
@@ -322,12 +363,19 @@ class Mapper:
             return cells
         return simplify(cells, passable, safe) + np.array([i0, j0])
 
-    def step_toward(self, path: Path, max_step_m: float | None = None,
+    def step_toward(self, path: PlannedPath, max_step_m: float,
                     face_xy: tuple[float, float] | None = None) -> tuple[float, float, float]:
-        """(x, y, yaw_rad): at most ``max_step_m`` (config.max_step_m) along the straight first leg
-        of ``path``; yaw is the direction of motion, or faces ``face_xy`` when given."""
-        step = self.config.max_step_m if max_step_m is None else float(max_step_m)
-        x, y, yaw = walk(path.waypoints_xy, step)
+        """(x, y, yaw_rad): at most ``max_step_m`` along the straight first leg of ``path``; yaw is
+        the direction of motion, or faces ``face_xy`` when given."""
+        x, y, yaw = walk(path.waypoints_xy, float(max_step_m))
         if face_xy is not None and math.dist((x, y), face_xy) > 1e-6:
             yaw = math.atan2(face_xy[1] - y, face_xy[0] - x)
         return x, y, yaw
+
+
+def _lattice_box(bounds: np.ndarray, voxel_size_m: float) -> np.ndarray:
+    """``bounds`` widened in x and y to whole cells of the world lattice (multiples of the voxel)."""
+    b = np.asarray(bounds, dtype=np.float64).copy()
+    b[:2, 0] = np.floor(b[:2, 0] / voxel_size_m + 1e-9) * voxel_size_m
+    b[:2, 1] = np.ceil(b[:2, 1] / voxel_size_m - 1e-9) * voxel_size_m
+    return b

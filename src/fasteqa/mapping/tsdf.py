@@ -202,6 +202,21 @@ class TSDFVolume:
         self.explored = np.zeros(self.shape[:2], dtype=np.bool_)
         self.n_frames = 0
 
+    def pad_xy(self, before: tuple[int, int], after: tuple[int, int]) -> None:
+        """Grow the volume by ``before`` cells below and ``after`` cells above its x and y ranges
+        (new voxels are unobserved); the origin moves by ``before`` cells."""
+        (bi, bj), (ai, aj) = before, after
+        v = self.voxel_size_m
+        pad = ((bi, ai), (bj, aj), (0, 0))
+        self.tsdf = np.pad(self.tsdf, pad, constant_values=1.0)
+        self.weight = np.pad(self.weight, pad, constant_values=0.0)
+        self.explored = np.pad(self.explored, pad[:2], constant_values=False)
+        self.origin = self.origin - np.array([bi * v, bj * v, 0.0])
+        self.bounds = self.bounds.copy()
+        self.bounds[0] += (-bi * v, ai * v)
+        self.bounds[1] += (-bj * v, aj * v)
+        self.shape = self.tsdf.shape
+
     def height_to_index(self, height_m: float) -> int:
         """Index k of the voxel layer containing ``height_m`` above the floor (clipped)."""
         k = int(math.floor((height_m + self.config.floor_margin_m) / self.voxel_size_m + 1e-9))

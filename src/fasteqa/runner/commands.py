@@ -358,7 +358,7 @@ def _bench_info(args: argparse.Namespace) -> int:
 
 
 def _bench_mapping(args: argparse.Namespace) -> int:
-    from fasteqa.mapping.bench import run_mapping_benchmark
+    from fasteqa.mapping.timing import run_mapping_benchmark
 
     if not args.voxel > 0:
         raise ConfigError(f"--voxel must be > 0, got {args.voxel}")

@@ -13,22 +13,20 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
-import math
 import time
 import traceback
 import warnings
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fasteqa.errors import ConfigError, SceneError
 from fasteqa.runner.simulators import SimulatorChoice, missing_start, place_agent
-from fasteqa.types import EpisodeResult, Question
+from fasteqa.types import STAGES, EpisodeResult, Question, StepRecord
 
 DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
-STAGES = ("render", "mapping", "planning", "perception", "reasoning")
 
 
 @dataclass(frozen=True)
@@ -177,10 +175,11 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
             recorder = EpisodeRecorder(Path(task.episode_dir), sim.metadata, question)
             observers.append(recorder)
         if step_sink is not None:
-            budget = max(1, int(math.sqrt(max(sim.navigable_area_m2, 0.0)) * 3))
+            budget = agent.step_budget(sim.navigable_area_m2)
             observers.append(_StepReporter(task.label, budget, step_sink))
         usage_before = _usage(perception)
-        result = agent.run(sim, question, _Tee(observers) if observers else None)
+        # The agent gets the question as asked and its start, never the ground truth.
+        result = agent.run(sim, question.task(), _Tee(observers) if observers else None)
         usage = _usage_delta(_usage(perception), usage_before)
         row = build_row(task, result, usage, time.perf_counter() - t0)
         floor = getattr(sim, "floor_height_m", None)  # habitat: the storey the episode ran on
@@ -220,7 +219,7 @@ class _StepReporter:
         self.steps = 0
 
     def on_step(self, record, obs, maps, doorways, frontiers) -> None:
-        if counts_toward_budget(record):
+        if record.counts_toward_budget:
             self.steps += 1
         self.sink(self.label, self.steps, self.budget)
 
@@ -228,10 +227,18 @@ class _StepReporter:
         pass
 
 
-def counts_toward_budget(record: Any) -> bool:
-    """Whether a step record is an exploration step (the ones the step budget limits): not a view
-    of the initial spin, not the final stop / done record."""
-    return record.step_type != "spin" and record.action not in ("stop", "done")
+def first_evidence_step(records: Sequence[StepRecord], evidence: Sequence[int]) -> int | None:
+    """Exploration steps taken before the first view with an evidence object in it (None when no
+    view showed one, or the benchmark names no evidence). Computed by the runner from each step's
+    visible objects: the agent never sees the evidence."""
+    wanted, steps = set(evidence), 0
+    if not wanted:
+        return None
+    for record in records:
+        if wanted & set(record.visible_objects):
+            return steps
+        steps += record.counts_toward_budget
+    return None
 
 
 def _save_traceback(episode_dir: Path, exc: BaseException) -> None:
@@ -301,7 +308,7 @@ def build_row(
     prediction = result.answer.answer
     # ``steps`` counts the exploration steps the budget limits (the agent's own count): not the
     # initial spin, not the final stop / done record. ``frames`` counts every record.
-    n_steps = sum(1 for s in result.steps if counts_toward_budget(s))
+    n_steps = sum(1 for s in result.steps if s.counts_toward_budget)
     stage_totals = Counter()
     step_calls = Counter()
     for s in result.steps:
@@ -321,7 +328,7 @@ def build_row(
             "steps": n_steps,
             "max_steps": result.max_steps,
             "frames": len(result.steps),
-            "first_evidence_step": result.first_evidence_step,
+            "first_evidence_step": first_evidence_step(result.steps, q.evidence),
             "path_length_m": round(float(result.path_length_m), 4),
             "start_pose": _pose_dict(result.steps[0].pose) if result.steps else None,
             "navigable_area_m2": result.navigable_area_m2,

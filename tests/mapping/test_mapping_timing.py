@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 from mapping_helpers import H, W, spin
+from synthetic_scenes import grid_house
 
 from fasteqa.errors import DataFormatError
-from fasteqa.mapping.bench import run_mapping_benchmark
-from fasteqa.mapping.synthetic import grid_house
+from fasteqa.mapping.timing import run_mapping_benchmark
 
 
 def write_frames(path, scene, K, keys=("depth", "K", "T_world_camera", "bounds")):

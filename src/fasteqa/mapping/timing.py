@@ -19,7 +19,6 @@ import numpy as np
 from fasteqa.errors import DataFormatError
 from fasteqa.mapping.config import MappingConfig
 from fasteqa.mapping.mapper import Mapper
-from fasteqa.mapping.synthetic import camera_pose, corridor_house, intrinsics
 
 REQUIRED_KEYS = ("depth", "K", "T_world_camera", "bounds")
 
@@ -51,17 +50,21 @@ def load_frames(frames_npz: str) -> dict[str, np.ndarray]:
 
 def warm_up() -> None:
     """Compile (or load from the numba cache) every mapping kernel on a tiny scene."""
-    scene = corridor_house(length_m=3.0)
-    mapper = Mapper(scene.bounds, MappingConfig())
-    K = intrinsics(32, 24)
-    T = camera_pose(1.0, 0.6, 0.0)
-    mapper.integrate(scene.render_depth(T, K, 24, 32), K, T)
+    # A 32x24 camera 1.5 m above the floor looking along +x, 30° down, at a flat 2 m depth image.
+    tilt = np.radians(-30.0)
+    fwd = np.array([np.cos(tilt), 0.0, np.sin(tilt)])
+    right = np.array([0.0, -1.0, 0.0])
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = right, np.cross(fwd, right), fwd, (1.0, 0.6, 1.5)
+    K = np.array([[16 / np.tan(np.radians(60.0)), 0, 16], [0, 16 / np.tan(np.radians(60.0)), 12], [0, 0, 1]])
+    mapper = Mapper(np.array([[0.0, 4.0], [-1.0, 2.0], [0.0, 2.7]]), MappingConfig())
+    mapper.integrate(np.full((24, 32), 2.0, dtype=np.float32), K, T)
     mapper.update((1.0, 0.6))
     mapper.doorways()
     mapper.frontiers()
     path = mapper.plan((1.0, 0.6), (1.6, 0.6))
     if path is not None:
-        mapper.step_toward(path)
+        mapper.step_toward(path, 3.0)
 
 
 def planning_step(mapper: Mapper, agent_xy: tuple[float, float]) -> dict[str, float]:
@@ -76,7 +79,7 @@ def planning_step(mapper: Mapper, agent_xy: tuple[float, float]) -> dict[str, fl
     goals = doors or fronts
     path = mapper.plan(agent_xy, goals[0].center_xy) if goals else None
     if path is not None:
-        mapper.step_toward(path)
+        mapper.step_toward(path, 3.0)
     t4 = time.perf_counter()
     return {"maps_ms": 1e3 * (t1 - t0), "doorways_ms": 1e3 * (t2 - t1), "frontiers_ms": 1e3 * (t3 - t2),
             "path_ms": 1e3 * (t4 - t3), "plan_ms": 1e3 * (t4 - t0), "n_doorways": len(doors),
