@@ -1,6 +1,7 @@
 """``load_benchmark(spec)``: every benchmark format into ``fasteqa.types.Question`` objects.
 
-Specs (the same as ``fasteqa eval --benchmark``):
+Specs (the same as ``fasteqa eval --benchmark``; the kinds are those of
+``fasteqa.bench.registry.BENCHMARKS``):
 
 - ``FILE.jsonl`` or ``procedural:FILE.jsonl``: a procedural benchmark (DESIGN §4.5)
 - ``hm-eqa:CSV`` or ``hm-eqa:CSV,POSES_CSV`` (poses default to ``scene_init_poses.csv`` beside it)
@@ -15,16 +16,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from fasteqa.bench.common import check_answer_letter, check_unique_ids, require_file
-from fasteqa.bench.express import load_express
-from fasteqa.bench.hmeqa import load_hm_eqa, load_mt_hm3d
-from fasteqa.bench.openeqa import load_a_eqa, load_open_eqa
-from fasteqa.config import check_choice
+from fasteqa.bench.registry import BENCHMARKS, DEFAULT_KIND
 from fasteqa.errors import DataFormatError
+from fasteqa.registry import load_target
 from fasteqa.types import QUESTION_TYPES, Pose, Question
 
 PROCEDURAL_KEYS = ("question_id", "scene_id", "question", "answer", "category")
@@ -81,6 +79,11 @@ def _procedural_question(row: Any, path: Path, line: int) -> Question:
         isinstance(e, int) and not isinstance(e, bool) for e in evidence
     ):
         raise DataFormatError(f"evidence must be a list of object ids, got {evidence!r}", str(path), line)
+    benchmark = str(row.get("benchmark") or DEFAULT_KIND)
+    if benchmark not in BENCHMARKS:
+        raise DataFormatError(
+            f"unknown benchmark {benchmark!r}; valid: {', '.join(BENCHMARKS.names())}", str(path), line
+        )
     return Question(
         question_id=row["question_id"],
         scene_id=row["scene_id"],
@@ -94,7 +97,7 @@ def _procedural_question(row: Any, path: Path, line: int) -> Question:
         gt_path_length_m=None if gt is None else float(gt),
         evidence=tuple(evidence),
         extra_answers=_str_tuple(row, "extra_answers", path, line),
-        benchmark=str(row.get("benchmark") or "procedural"),
+        benchmark=benchmark,
         label=row.get("label"),
     )
 
@@ -122,34 +125,14 @@ def load_procedural(path: str | Path) -> list[Question]:
     return questions
 
 
-def _one_or_two(
-    loader: Callable[..., list[Question]], max_files: int
-) -> Callable[[list[str]], list[Question]]:
-    def load(files: list[str]) -> list[Question]:
-        if not 1 <= len(files) <= max_files:
-            raise DataFormatError(f"expected at most {max_files} comma-separated file(s), got {files}")
-        return loader(*files)
-
-    return load
-
-
-LOADERS: dict[str, Callable[[list[str]], list[Question]]] = {
-    "procedural": _one_or_two(load_procedural, 1),
-    "hm-eqa": _one_or_two(load_hm_eqa, 2),
-    "mt-hm3d": _one_or_two(load_mt_hm3d, 2),
-    "express": _one_or_two(load_express, 1),
-    "a-eqa": _one_or_two(load_a_eqa, 1),
-    "open-eqa": _one_or_two(load_open_eqa, 2),
-}
-
-
 def parse_spec(spec: str) -> tuple[str, list[str]]:
-    """(kind, files) of a benchmark spec; a bare path is procedural. ConfigError on unknown kinds."""
+    """(kind, files) of a benchmark spec; a bare path is procedural. ConfigError listing the
+    registered kinds for an unknown one."""
     spec = spec.strip()
     kind, sep, rest = spec.partition(":")
     if not sep or (len(kind) == 1 and kind.isalpha()):  # a bare path (or a drive letter)
-        return "procedural", [spec]
-    check_choice("benchmark kind", kind, tuple(LOADERS))
+        return DEFAULT_KIND, [spec]
+    kind = BENCHMARKS.get(kind).name
     files = [f.strip() for f in rest.split(",") if f.strip()]
     return kind, files
 
@@ -157,4 +140,8 @@ def parse_spec(spec: str) -> tuple[str, list[str]]:
 def load_benchmark(spec: str) -> list[Question]:
     """Load the questions of a benchmark spec (see the module docstring)."""
     kind, files = parse_spec(spec)
-    return LOADERS[kind](files)
+    member = BENCHMARKS.get(kind)
+    if not 1 <= len(files) <= member.max_files:
+        raise DataFormatError(f"expected at most {member.max_files} comma-separated file(s), got {files}")
+    questions: list[Question] = load_target(member.target)(*files)
+    return questions

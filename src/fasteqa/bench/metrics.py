@@ -12,6 +12,7 @@
   procedural benchmark δ = 1/0 (correct) for multiple choice and (σ−1)/4 for open questions.
 - Trials: K runs, mean ± std (population std, ddof = 0).
 
+Which of them score a benchmark is its kind's metric family (``fasteqa.bench.registry``).
 Every function returns None where the metric has no data.
 """
 
@@ -22,11 +23,8 @@ from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from fasteqa.config import check_choice
+from fasteqa.bench.registry import BENCHMARKS, metric_family
 
-BENCHMARK_KINDS = ("procedural", "hm-eqa", "mt-hm3d", "express", "a-eqa", "open-eqa")
-MULTIPLE_CHOICE_KINDS = ("hm-eqa", "mt-hm3d")
-OPEN_KINDS = ("express", "a-eqa", "open-eqa")
 DEFAULT_GAMMA_S = 9.0
 STEP_TIME_PARTS = ("render", "mapping", "planning", "perception", "reasoning")
 
@@ -124,40 +122,40 @@ def _sigmas(rows: Sequence[Mapping[str, Any]]) -> list[int | None] | None:
     return out
 
 
-def _open_metric(rows: Sequence[Mapping[str, Any]], kind: str) -> float | None:
+def _open_metric(rows: Sequence[Mapping[str, Any]], family: str) -> float | None:
     sig = _sigmas(rows)
     if sig is None or not sig:
         return None
-    return llm_score(sig) if kind == "express" else llm_match(sig)
+    return llm_score(sig) if family == "express" else llm_match(sig)
 
 
-def _primary(rows: Sequence[Mapping[str, Any]], kind: str) -> dict[str, float | None]:
+def _primary(rows: Sequence[Mapping[str, Any]], family: str) -> dict[str, float | None]:
     """The headline metric(s) of a group of rows: success_rate and/or llm_match / llm_score."""
     mc = [r for r in rows if _is_mc(r)]
     op = [r for r in rows if not _is_mc(r)]
     out: dict[str, float | None] = {}
-    if kind in MULTIPLE_CHOICE_KINDS or (kind == "procedural" and mc):
+    if family == "choice" or (family == "mixed" and mc):
         out["success_rate"] = success_rate([bool(r.get("correct")) for r in mc])
-    if kind in ("a-eqa", "open-eqa") or (kind == "procedural" and op):
-        out["llm_match"] = _open_metric(op, "open-eqa")
-    if kind == "express":
+    if family == "openeqa" or (family == "mixed" and op):
+        out["llm_match"] = _open_metric(op, "openeqa")
+    if family == "express":
         out["llm_score"] = _open_metric(op, "express")
     return out
 
 
-def _e_path_rows(rows: Sequence[Mapping[str, Any]], kind: str) -> float | None:
+def _e_path_rows(rows: Sequence[Mapping[str, Any]], family: str) -> float | None:
     use = [r for r in rows if r.get("gt_path_length_m") is not None]  # p missing (an error): p = 0
-    if not use or kind in MULTIPLE_CHOICE_KINDS:
+    if not use or family == "choice":
         return None
     deltas = []
     for r in use:
-        if kind == "procedural" and _is_mc(r):
+        if family == "mixed" and _is_mc(r):
             deltas.append(1.0 if r.get("correct") else 0.0)
             continue
         if r.get("llm_score") is None and _answered(r):
             return None  # not judged yet
         sigma = r.get("llm_score") if _answered(r) else None
-        deltas.append(delta_express(sigma) if kind == "express" else delta_open_eqa(sigma))
+        deltas.append(delta_express(sigma) if family == "express" else delta_open_eqa(sigma))
     return e_path(
         deltas,
         [float(r["gt_path_length_m"]) for r in use],
@@ -174,7 +172,8 @@ def by_category(
     for r in rows:
         cat = r.get(key) if key else (r.get("label") or r.get("category"))
         groups[str(cat if cat is not None else "other")].append(r)
-    return {cat: {"n": len(g), **_primary(g, benchmark_kind)} for cat, g in sorted(groups.items())}
+    family = metric_family(benchmark_kind)
+    return {cat: {"n": len(g), **_primary(g, family)} for cat, g in sorted(groups.items())}
 
 
 def _sum_counts(dicts: Iterable[Any]) -> dict[str, float]:
@@ -191,6 +190,13 @@ def _sum_counts(dicts: Iterable[Any]) -> dict[str, float]:
     return {k: (int(v) if float(v).is_integer() else v) for k, v in sorted(total.items())}
 
 
+def _headline(family: str, rows: Sequence[Mapping[str, Any]]) -> str:
+    """The metric ``trials`` reports: mixed benchmarks use SR when they have multiple-choice rows."""
+    if family == "mixed":
+        return "success_rate" if any(_is_mc(r) for r in rows) else "llm_match"
+    return {"choice": "success_rate", "express": "llm_score", "openeqa": "llm_match"}[family]
+
+
 def summarize(
     rows: Sequence[Mapping[str, Any]], benchmark_kind: str, gamma_s: float = DEFAULT_GAMMA_S
 ) -> dict[str, Any]:
@@ -205,12 +211,11 @@ def summarize(
     seconds per step over all episodes. ``model_calls`` and ``tokens`` are summed.
     Metrics that do not apply to the benchmark are null.
     """
-    check_choice("benchmark kind", benchmark_kind, BENCHMARK_KINDS)
-    kind = benchmark_kind
+    family = metric_family(benchmark_kind)
     by_trial: dict[int, list[Mapping[str, Any]]] = defaultdict(list)
     for r in rows:
         by_trial[int(r.get("trial", 0) or 0)].append(r)
-    per_trial = [_primary(g, kind) for _, g in sorted(by_trial.items())]
+    per_trial = [_primary(g, family) for _, g in sorted(by_trial.items())]
 
     def trial_mean(name: str) -> float | None:
         vals = [t.get(name) for t in per_trial]
@@ -218,27 +223,19 @@ def summarize(
             return None
         return sum(vals) / len(vals)
 
-    headline = (
-        "success_rate"
-        if kind in MULTIPLE_CHOICE_KINDS
-        else "llm_score"
-        if kind == "express"
-        else ("llm_match" if kind in OPEN_KINDS else None)
-    )
-    if headline is None:  # procedural: success rate when it has multiple-choice rows
-        headline = "success_rate" if any(_is_mc(r) for r in rows) else "llm_match"
-
+    headline = _headline(family, rows)
+    steps_apply = family in ("choice", "mixed")  # normalized steps: multiple-choice benchmarks
     mc = [r for r in rows if _is_mc(r)]
     ns_paper = None
     with_area = [r for r in mc if r.get("navigable_area_m2")]  # errored episodes have no area
-    if with_area and kind not in OPEN_KINDS:
+    if with_area and steps_apply:
         ns_paper = normalized_steps_paper(
             [int(r.get("steps") or 0) for r in with_area],
             [float(r["navigable_area_m2"]) for r in with_area],
             gamma_s,
         )
     ns_ref = None
-    if mc and kind not in OPEN_KINDS:
+    if mc and steps_apply:
         ns_ref = normalized_steps_reference(
             [int(r.get("steps") or 0) for r in mc],
             [int(r.get("max_steps") or 0) for r in mc],
@@ -261,13 +258,24 @@ def summarize(
         "normalized_steps_reference": ns_ref,
         "llm_match": trial_mean("llm_match"),
         "llm_score": trial_mean("llm_score"),
-        "e_path": _e_path_rows(rows, kind),
+        "e_path": _e_path_rows(rows, family),
         "mean_step_time_s": mean_step,
         "step_time_breakdown_s": breakdown,
-        "by_category": by_category(rows, kind),
+        "by_category": by_category(rows, benchmark_kind),
         "trials": {**trials_stats([t.get(headline) for t in per_trial]), "metric": headline},
         "model_calls": _sum_counts(r.get("model_calls") for r in rows),
         "tokens": sum(t for t in tokens if isinstance(t, (int, float)))
         if any(isinstance(t, (int, float)) for t in tokens)
         else _sum_counts(tokens) or None,
     }
+
+
+def __getattr__(name: str) -> Any:
+    # Derived from the benchmark registry (so plugin kinds are included); kept for importers.
+    if name == "BENCHMARK_KINDS":
+        return BENCHMARKS.names()
+    if name == "MULTIPLE_CHOICE_KINDS":
+        return tuple(s.name for s in BENCHMARKS if s.metric == "choice")
+    if name == "OPEN_KINDS":
+        return tuple(s.name for s in BENCHMARKS if s.metric in ("openeqa", "express"))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

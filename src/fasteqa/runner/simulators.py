@@ -2,6 +2,9 @@
 
 Procedural benchmarks run in the procedural houses; the HM3D benchmarks (HM-EQA, MT-HM3D,
 EXPRESS-Bench, A-EQA, OpenEQA) run in habitat-sim (``fasteqa.sim.habitat``) on an HM3D folder.
+Which simulator a benchmark kind needs, whether its questions need a start pose, which simulators
+need a data folder and how their scenes are checked all come from the registries
+(``fasteqa.bench.registry``, ``fasteqa.sim.registry``).
 ``resolve_simulator`` turns the command-line choice into a ``SimulatorChoice`` (checked in the
 parent process, so a wrong choice is one error line instead of one failed episode per question);
 ``check_scenes`` finds every scene before anything runs; ``place_agent`` puts the agent at a
@@ -17,14 +20,31 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from fasteqa.bench.registry import BENCHMARKS
 from fasteqa.config import check_choice
 from fasteqa.errors import ConfigError, SceneError
-from fasteqa.sim import HM3D_ROOT_ENV
+from fasteqa.registry import load_target
+from fasteqa.sim.registry import SIMULATORS, SimulatorSpec, simulator_of_scene
 from fasteqa.types import Question
 
-SIM_KINDS = ("procedural", "habitat")
-# Benchmark kinds (``fasteqa.bench.parse_spec``) whose scenes are HM3D scenes.
-HM3D_BENCHMARKS = ("hm-eqa", "mt-hm3d", "express", "a-eqa", "open-eqa")
+
+def sim_kinds() -> tuple[str, ...]:
+    """The registered simulator kinds (the --sim choices)."""
+    return SIMULATORS.names()
+
+
+def hm3d_benchmarks() -> tuple[str, ...]:
+    """Benchmark kinds whose scenes are HM3D scenes (run in the habitat simulator)."""
+    return tuple(b.name for b in BENCHMARKS if b.simulator == "habitat")
+
+
+def __getattr__(name: str) -> Any:
+    # SIM_KINDS and HM3D_BENCHMARKS are derived from the registries, plugin members included.
+    if name == "SIM_KINDS":
+        return sim_kinds()
+    if name == "HM3D_BENCHMARKS":
+        return hm3d_benchmarks()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -34,36 +54,72 @@ class SimulatorChoice:
     data moved)."""
 
     kind: str = "procedural"
-    """"procedural" (scene ids "procedural:SEED") or "habitat" (HM3D scenes in habitat-sim)."""
+    """A registered simulator (``fasteqa.sim.registry``): "procedural" (scene ids "procedural:SEED")
+    or "habitat" (HM3D scenes in habitat-sim)."""
     hm3d_root: str | None = None
-    """The HM3D folder holding the split folders (habitat only; absolute once resolved)."""
+    """The data folder of a simulator that needs one: the HM3D folder holding the split folders for
+    habitat (absolute once resolved)."""
 
     def __post_init__(self) -> None:
-        check_choice("simulator", self.kind, SIM_KINDS)
-        if self.kind == "habitat" and not self.hm3d_root:
+        check_choice("simulator", self.kind, sim_kinds())
+        root = self.spec.data_root
+        if root is not None and not self.hm3d_root:
             raise ConfigError(
-                f"the habitat simulator needs the HM3D folder: pass --hm3d-root DIR or set {HM3D_ROOT_ENV}"
+                f"the {self.kind} simulator needs the {root.label}: pass {root.flag} DIR or set {root.env}"
             )
-        if self.kind == "procedural" and self.hm3d_root is not None:
-            raise ConfigError(f"hm3d_root is only for the habitat simulator, got {self.hm3d_root!r}")
+        if root is None and self.hm3d_root is not None:
+            raise ConfigError(
+                f"hm3d_root is only for the {_with_data_root()} simulator, got {self.hm3d_root!r}"
+            )
+
+    @property
+    def spec(self) -> SimulatorSpec:
+        return SIMULATORS.get(self.kind)
 
     def scene_spec(self, scene_id: str) -> str:
-        """The ``make_simulator`` id of a question's scene: habitat scenes get "habitat:"."""
-        if self.kind == "habitat" and not scene_id.startswith("habitat:"):
-            return "habitat:" + scene_id
-        return scene_id
+        """The ``make_simulator`` id of a question's scene: an id without a registered simulator's
+        prefix (as the HM3D benchmarks write them) gets this simulator's."""
+        if simulator_of_scene(scene_id) is not None:
+            return scene_id
+        return self.spec.prefix + scene_id
 
     def simulator_kwargs(self) -> dict[str, Any]:
         """Extra keyword arguments for ``make_simulator`` (the HM3D folder for habitat)."""
-        return {"hm3d_root": self.hm3d_root} if self.kind == "habitat" else {}
+        root = self.spec.data_root
+        return {root.option: self.hm3d_root} if root is not None else {}
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
+def _with_data_root() -> str:
+    return " / ".join(s.name for s in SIMULATORS if s.data_root is not None)
+
+
 def default_kind(benchmark_kind: str) -> str:
-    """habitat for the HM3D benchmarks, procedural otherwise."""
-    return "habitat" if benchmark_kind in HM3D_BENCHMARKS else "procedural"
+    """The simulator that loads a benchmark kind's scenes (habitat for the HM3D benchmarks); for
+    a scene kind of ``fasteqa run`` ("habitat"), that simulator; procedural otherwise."""
+    if benchmark_kind in BENCHMARKS:
+        return BENCHMARKS.get(benchmark_kind).simulator
+    if benchmark_kind in SIMULATORS:
+        return benchmark_kind
+    return "procedural"
+
+
+def _mismatch(name: str, kind: str, needed: str) -> str:
+    """Why simulator ``kind`` cannot run what needs simulator ``needed``."""
+    need, have = SIMULATORS.get(needed), SIMULATORS.get(kind)
+    if needed != SimulatorChoice.kind:  # a benchmark with its own simulator
+        flag = f" {need.data_root.flag} DIR" if need.data_root is not None else ""
+        return (
+            f"{name} needs {need.scenes} scenes, which the {kind} simulator cannot load: "
+            f"pass --sim {needed}{flag}"
+        )
+    article = "an" if have.scenes[:1].upper() in "AEIOH" else "a"
+    return (
+        f"{name} is not {article} {have.scenes} benchmark or scene, so --sim {kind} cannot load it "
+        f"(use --sim {needed}, the default)"
+    )
 
 
 def resolve_simulator(
@@ -80,45 +136,38 @@ def resolve_simulator(
     SceneError for a missing or unusable HM3D folder."""
     env = os.environ if environ is None else environ
     name = what or benchmark_kind
-    kind = sim or ("habitat" if benchmark_kind == "habitat" else default_kind(benchmark_kind))
-    check_choice("simulator", kind, SIM_KINDS)
-    hm3d = benchmark_kind in HM3D_BENCHMARKS or benchmark_kind == "habitat"
-    if hm3d and kind != "habitat":
-        raise ConfigError(
-            f"{name} needs HM3D scenes, which the {kind} simulator cannot load: "
-            "pass --sim habitat --hm3d-root DIR"
-        )
-    if not hm3d and kind == "habitat":
-        raise ConfigError(
-            f"{name} is not an HM3D benchmark or scene, so --sim habitat cannot load it "
-            "(use --sim procedural, the default)"
-        )
-    if kind == "procedural":
+    needed = default_kind(benchmark_kind)
+    kind = sim or needed
+    check_choice("simulator", kind, sim_kinds())
+    if kind != needed:
+        raise ConfigError(_mismatch(name, kind, needed))
+    root_spec = SIMULATORS.get(kind).data_root
+    if root_spec is None:
         if hm3d_root:
-            raise ConfigError("--hm3d-root is only used with --sim habitat")
-        return SimulatorChoice("procedural")
-    root = hm3d_root or env.get(HM3D_ROOT_ENV)
+            raise ConfigError(f"--hm3d-root is only used with --sim {_with_data_root()}")
+        return SimulatorChoice(kind)
+    root = hm3d_root or env.get(root_spec.env)
     if not root:
         raise SceneError(
-            f"{name} in habitat needs the HM3D folder: pass --hm3d-root DIR or set {HM3D_ROOT_ENV}"
+            f"{name} in {kind} needs the {root_spec.label}: pass {root_spec.flag} DIR or set {root_spec.env}"
         )
     path = Path(root).expanduser()
     if not path.is_dir():
-        source = "--hm3d-root" if hm3d_root else HM3D_ROOT_ENV
-        raise SceneError(f"HM3D folder {root} ({source}) is not a directory")
-    return SimulatorChoice("habitat", str(path.resolve()))
+        source = root_spec.flag if hm3d_root else root_spec.env
+        raise SceneError(f"{root_spec.label} {root} ({source}) is not a directory")
+    return SimulatorChoice(kind, str(path.resolve()))
 
 
 def missing_start(question: Question) -> str | None:
-    """Why a benchmark question cannot be placed in habitat (it has no start pose), else None.
-    Questions of ``fasteqa run`` (benchmark "procedural") may go without: the scene's default."""
+    """Why a benchmark question cannot be placed (its kind needs a start pose and it has none),
+    else None. Questions of ``fasteqa run`` (benchmark "procedural") may go without: the scene's
+    default."""
     if question.habitat_start is not None or question.init_pose is not None:
         return None
-    if question.benchmark not in HM3D_BENCHMARKS:
+    spec = BENCHMARKS.get(question.benchmark) if question.benchmark in BENCHMARKS else None
+    if spec is None or not spec.needs_start_pose:
         return None
-    hint = ""
-    if question.benchmark == "open-eqa":
-        hint = " (OpenEQA v0 gives none: use the a-eqa: questions, which do)"
+    hint = f" ({spec.start_hint})" if spec.start_hint else ""
     return (
         f"question {question.question_id!r} ({question.benchmark}) has no start pose in the "
         f"benchmark file{hint}"
@@ -126,46 +175,32 @@ def missing_start(question: Question) -> str | None:
 
 
 def check_scenes(choice: SimulatorChoice, questions: Iterable[Question]) -> None:
-    """For habitat: the scene of every question that has a start exists under the HM3D folder, and
-    habitat-sim is importable. Raises the SceneError of the first missing scene (with the count
-    of the others), or BackendNotInstalled. Nothing to check for the procedural simulator.
-    Questions without a start are left to their episodes, whose rows say so."""
-    if choice.kind != "habitat":
+    """Run the simulator's scene check (its registry spec's ``check_scenes``; habitat: every scene
+    exists under the HM3D folder and habitat-sim is importable) on the scenes of the questions that
+    have a start. Raises SceneError or BackendNotInstalled; nothing to check for a simulator without
+    one (procedural). Questions without a start are left to their episodes, whose rows say so."""
+    target = choice.spec.check_scenes
+    if target is None:
         return
-    from fasteqa.sim.habitat import _import_habitat_sim, resolve_hm3d_scene
-
-    unique = list(dict.fromkeys(q.scene_id for q in questions if missing_start(q) is None))
-    missing: list[SceneError] = []
-    for scene_id in unique:
-        try:
-            resolve_hm3d_scene(scene_id, choice.hm3d_root or "")
-        except SceneError as e:
-            missing.append(e)
-    if missing:
-        more = ""
-        if len(missing) > 1:
-            more = f" ({len(missing) - 1} more of the {len(unique)} scenes are missing too)"
-        raise SceneError(f"{missing[0]}{more}") from missing[0]
-    _import_habitat_sim()
+    scene_ids = [q.scene_id for q in questions if missing_start(q) is None]
+    load_target(target)(scene_ids, choice.hm3d_root or "")
 
 
 def place_agent(sim: Any, question: Question) -> Question:
     """Put the agent at the question's start and return the question the agent should run.
 
-    A habitat simulator (one with ``reset_to_habitat_start``) is moved to the question's
-    ``habitat_start`` (which also selects the storey); the returned question's ``init_pose`` is
-    that pose in our frame, so the agent's own ``reset(init_pose)`` keeps it and the storey.
-    A benchmark question without a start raises SceneError (its episode's row says so); a question
-    of ``fasteqa run`` without one starts at ``--start`` or the scene's default start. Other
-    simulators get the question unchanged.
+    A question with a benchmark start (``habitat_start``) goes through ``sim.prepare_start``: the
+    habitat simulator moves there (which also selects the storey) and the returned question's
+    ``init_pose`` is that pose in our frame, so the agent's own ``reset(init_pose)`` keeps it and
+    the storey. A benchmark question without a start raises SceneError (its episode's row says so);
+    a question of ``fasteqa run`` without one starts at ``--start`` or the scene's default start.
+    Questions without a benchmark start are returned unchanged (``prepare_start`` would return
+    their ``init_pose``).
     """
-    reset_to_start = getattr(sim, "reset_to_habitat_start", None)
-    if reset_to_start is None:
-        return question
     reason = missing_start(question)
     if reason is not None:
         raise SceneError(reason)
-    if question.habitat_start is not None:
-        reset_to_start(question.habitat_start)
-        return dataclasses.replace(question, init_pose=sim.pose)
-    return question
+    if question.habitat_start is None:
+        return question
+    pose = sim.prepare_start(question.init_pose, question.habitat_start)
+    return dataclasses.replace(question, init_pose=pose)

@@ -15,7 +15,7 @@ import numpy as np
 
 from fasteqa.config import CameraConfig
 from fasteqa.errors import FastEQAError
-from fasteqa.types import Observation, Pose, SceneMetadata
+from fasteqa.types import HabitatStart, Observation, Pose, SceneMetadata
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,23 @@ class Simulator(Protocol):
     @property
     def navigable_area_m2(self) -> float:
         """Area of the floor the agent can stand on, in m² (sets the step budget)."""
+        ...
+
+    @property
+    def floor_height_m(self) -> float | None:
+        """Height (our z, metres) of the storey the agent is on, for scenes with several storeys;
+        None for single-storey scenes (recorded in each results row)."""
+        ...
+
+    def prepare_start(self, init_pose: Pose | None, benchmark_start: HabitatStart | None) -> Pose | None:
+        """Position the simulator for an episode's start and return the pose (our frame) the agent
+        should pass to ``reset``.
+
+        ``init_pose``: the question's start in our frame (None: the scene's default);
+        ``benchmark_start``: the benchmark's own start in habitat's frame (HM3D benchmarks), which
+        also selects the storey. A simulator that has nothing to prepare returns ``init_pose``; the
+        habitat backend moves to ``benchmark_start`` (when given) and returns it in our frame.
+        """
         ...
 
     def reset(self, pose: Pose | None = None) -> Observation:
@@ -153,9 +170,10 @@ def check_observation(obs: Observation, camera: CameraConfig, metadata: SceneMet
 def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None:
     """Exercise a simulator and raise ``SimulatorCheckError`` on any contract violation.
 
-    Checks: the protocol's members exist; observations (shapes, dtypes, K, camera pose, ids);
-    determinism of ``observe``; ``turn`` changes yaw by the angle; ``move_to`` never ends on a
-    non-navigable point, never moves further than ``max_step_m`` and moves straight;
+    Checks: the protocol's members exist; ``floor_height_m`` is None or finite; ``prepare_start``
+    without a benchmark start returns the pose it was given; observations (shapes, dtypes, K,
+    camera pose, ids); determinism of ``observe``; ``turn`` changes yaw by the angle; ``move_to``
+    never ends on a non-navigable point, never moves further than ``max_step_m`` and moves straight;
     ``sample_navigable_point`` is navigable; geodesic distances are symmetric, >= the straight-line
     distance and 0 from a point to itself; metadata is consistent.
     """
@@ -165,6 +183,8 @@ def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None
         "metadata",
         "pose",
         "navigable_area_m2",
+        "floor_height_m",
+        "prepare_start",
         "reset",
         "observe",
         "turn",
@@ -189,9 +209,13 @@ def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None
         _require(all(o.room_id in room_ids for o in meta.objects), "objects lie in known rooms")
         _require(all(set(d.rooms) <= room_ids for d in meta.doorways), "doorways join known rooms")
 
+    floor = sim.floor_height_m
+    _require(floor is None or math.isfinite(float(floor)), "floor_height_m is None or a finite height")
+    _require(sim.prepare_start(None, None) is None, "prepare_start(None, None) returns None")
     obs = sim.reset()
     check_observation(obs, camera, meta)
     _require(sim.is_navigable(sim.pose.x, sim.pose.y), "reset() puts the agent on a navigable point")
+    _require(sim.prepare_start(sim.pose, None) == sim.pose, "prepare_start(pose, None) returns pose")
     again = sim.observe()
     _require(
         np.array_equal(obs.rgb, again.rgb) and np.array_equal(obs.depth, again.depth),

@@ -1,25 +1,26 @@
 """The habitat-sim backend: HM3D scenes behind the ``Simulator`` protocol (DESIGN §2, §4.1).
 
 habitat-sim is imported lazily (``conda install habitat-sim -c conda-forge -c aihabitat``); all
-frame conversions live in ``habitat_frames`` and HM3D semantics in ``habitat_semantics``.
+frame conversions live in ``habitat_frames``, HM3D semantics in ``habitat_semantics`` and the HM3D
+folder layout in ``hm3d_scenes``.
 
 Floors. HM3D houses have several storeys and our ``Pose`` has no height, so the simulator works on
 one storey at a time: ``floor_height_m`` is the habitat y (= our z) of the floor the agent stands on.
-It comes from the benchmark start (``start=`` or ``reset_to_habitat_start``), else from the most
-common navmesh height. The agent is always placed at that height (as Explore-EQA does), the camera
-``camera.height_m`` above it; navigability is checked on that storey (±0.5 m). ``metadata.bounds``
-spans the navmesh in x, y and the storey in z: [floor, floor + 3.5 m] (the research code's TSDF);
-its objects and rooms are those of every storey (from the HM3D semantic annotations).
+It comes from the benchmark start (``start=``, ``prepare_start`` or ``reset_to_habitat_start``),
+else from the most common navmesh height. The agent is always placed at that height (as
+Explore-EQA does), the camera ``camera.height_m`` above it; navigability is checked on that storey
+(±0.5 m). ``metadata.bounds`` spans the navmesh in x, y and the storey in z: [floor, floor + 3.5 m]
+(the research code's TSDF); its objects and rooms are those of every storey (from the HM3D
+semantic annotations).
 
-Episodes: build with ``start=question.habitat_start`` or call ``reset_to_habitat_start`` before
+Episodes: build with ``start=question.habitat_start`` or call ``prepare_start`` before
 reading ``metadata`` and running the agent; ``reset(None)`` then returns to that start.
 """
 
 from __future__ import annotations
 
 import math
-import re
-from dataclasses import dataclass
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -37,19 +38,26 @@ from fasteqa.sim.habitat_frames import (
     yaw_to_quaternion_wxyz,
 )
 from fasteqa.sim.habitat_semantics import HabitatSemantics
+from fasteqa.sim.hm3d_scenes import DATASET_CONFIG, HM3D_SPLITS, HM3DScene, resolve_hm3d_scene
 from fasteqa.types import HabitatStart, Observation, Pose, SceneMetadata
 
-__all__ = ["HM3DScene", "HabitatSimulator", "resolve_hm3d_scene", "start_pose"]
+__all__ = [
+    "HM3D_SPLITS",
+    "HM3DScene",
+    "HabitatSimulator",
+    "check_scenes",
+    "require_habitat_sim",
+    "resolve_hm3d_scene",
+    "start_pose",
+]
 
-HM3D_SPLITS = ("train", "val", "minival")
-DATASET_CONFIG = "hm3d_annotated_basis.scene_dataset_config.json"
 STOREY_HEIGHT_M = 3.5  # metadata.bounds z extent above the floor
 MAX_Y_DELTA_M = 0.5  # how far the navmesh may lie from the storey's floor height
 SUBSTEP_M = 0.05  # move_to checks the straight line with try_step in steps of this length
-_HM3D_DIR = re.compile(r"^\d{5}-[A-Za-z0-9]+$")
 
 
-def _import_habitat_sim():
+def require_habitat_sim():
+    """The ``habitat_sim`` module; BackendNotInstalled with the install hint when it is missing."""
     try:
         import habitat_sim
     except ImportError as e:
@@ -59,66 +67,23 @@ def _import_habitat_sim():
     return habitat_sim
 
 
-@dataclass(frozen=True)
-class HM3DScene:
-    """The files of one HM3D scene: ``<root>/<split>/<name>/<hm3d_id>.basis.glb`` and neighbours."""
-
-    name: str  # "00797-99ML7CGPqsQ"
-    hm3d_id: str  # "99ML7CGPqsQ"
-    split: str
-    glb_path: Path
-    navmesh_path: Path
-    semantic_path: Path | None  # <id>.semantic.glb (with .semantic.txt) when annotated
-    dataset_config: Path | None  # <root>/hm3d_annotated_basis.scene_dataset_config.json
-
-
-def resolve_hm3d_scene(scene_id: str, hm3d_root: str | Path, split: str | None = None) -> HM3DScene:
-    """Find a scene as the benchmarks name it: "00797-99ML7CGPqsQ" (HM-EQA, A-EQA),
-    "hm3d/train/00006-HkseAnWCgqk" (EXPRESS-Bench), "hm3d-v0/000-hm3d-BFRyYbPCCPE" (OpenEQA
-    episode histories: matched by the HM3D id). Splits searched: ``split``, else the one in the id,
-    else train, val, minival; a split folder may also be named ``hm3d-<split>-habitat-v0.2``.
-    Raises SceneError naming the paths tried."""
-    root = Path(hm3d_root).expanduser()
-    sid = scene_id.removeprefix("habitat:").strip().rstrip("/")
-    parts = [p for p in sid.split("/") if p]
-    if not parts:
-        raise SceneError(f"empty habitat scene id {scene_id!r}")
-    last = parts[-1]
-    if last.endswith(".basis.glb"):  # a path to the mesh itself, absolute or under the root
-        glb = Path(sid) if Path(sid).is_absolute() else root / sid
-        if not glb.is_file():
-            raise SceneError(f"HM3D scene {scene_id!r} not found: tried {glb}")
-        return _scene_files(root, glb, glb.parent.parent.name)
-    hm3d_id = last.split("-")[-1]
-    hinted = next((p for p in reversed(parts[:-1]) if p in HM3D_SPLITS), None)
-    splits = (split,) if split else tuple(s for s in dict.fromkeys((hinted, *HM3D_SPLITS)) if s)
-    tried: list[str] = []
-    for sp in splits:
-        for split_dir in (root / sp, root / f"hm3d-{sp}-habitat-v0.2"):
-            if _HM3D_DIR.match(last):
-                candidates = [split_dir / last]
-                tried.append(str(split_dir / last / f"{hm3d_id}.basis.glb"))
-            else:
-                candidates = sorted(split_dir.glob(f"*-{hm3d_id}")) if split_dir.is_dir() else []
-                tried.append(str(split_dir / f"*-{hm3d_id}" / f"{hm3d_id}.basis.glb"))
-            for scene_dir in candidates:
-                glb = scene_dir / f"{hm3d_id}.basis.glb"
-                if glb.is_file():
-                    return _scene_files(root, glb, sp)
-    raise SceneError(f"HM3D scene {scene_id!r} not found under {root}; tried: {', '.join(tried)}")
-
-
-def _scene_files(root: Path, glb: Path, split: str) -> HM3DScene:
-    hm3d_id = glb.name.removesuffix(".basis.glb")
-    sem = glb.with_name(f"{hm3d_id}.semantic.glb")
-    has_sem = sem.is_file() and sem.with_suffix(".txt").is_file()
-    cfg = root / DATASET_CONFIG
-    return HM3DScene(
-        name=glb.parent.name, hm3d_id=hm3d_id, split=split, glb_path=glb,
-        navmesh_path=glb.with_name(f"{hm3d_id}.basis.navmesh"),
-        semantic_path=sem if has_sem else None,
-        dataset_config=cfg if cfg.is_file() else None,
-    )
+def check_scenes(scene_ids: Iterable[str], hm3d_root: str | Path) -> None:
+    """Every scene exists under ``hm3d_root`` and habitat-sim is importable (the registry's scene
+    check, run before an evaluation starts). Raises the SceneError of the first missing scene (with
+    the count of the others), or BackendNotInstalled."""
+    unique = list(dict.fromkeys(scene_ids))
+    missing: list[SceneError] = []
+    for scene_id in unique:
+        try:
+            resolve_hm3d_scene(scene_id, hm3d_root)
+        except SceneError as e:
+            missing.append(e)
+    if missing:
+        more = ""
+        if len(missing) > 1:
+            more = f" ({len(missing) - 1} more of the {len(unique)} scenes are missing too)"
+        raise SceneError(f"{missing[0]}{more}") from missing[0]
+    require_habitat_sim()
 
 
 class HabitatSimulator:
@@ -143,7 +108,7 @@ class HabitatSimulator:
         semantics: bool | None = None,
         gpu_device_id: int = 0,
     ):
-        hsim = self._hsim = _import_habitat_sim()
+        hsim = self._hsim = require_habitat_sim()
         self._camera = camera or CameraConfig()
         self._scene = resolve_hm3d_scene(scene_id, hm3d_root, split)
         use_sem = self._scene.semantic_path is not None and self._scene.dataset_config is not None
@@ -279,6 +244,14 @@ class HabitatSimulator:
         return self._meta
 
     # ------------------------------------------------------------------ protocol methods
+
+    def prepare_start(self, init_pose: Pose | None, benchmark_start: HabitatStart | None) -> Pose | None:
+        """With a benchmark start: move to its storey, make it the default pose, reset there and
+        return the pose reached (our frame). Without one: ``init_pose``, unchanged."""
+        if benchmark_start is None:
+            return init_pose
+        self.reset_to_habitat_start(benchmark_start)
+        return self.pose
 
     def reset_to_habitat_start(self, start: HabitatStart) -> Observation:
         """Move to the storey of a benchmark start, make it the default pose and reset there."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 
@@ -16,7 +17,9 @@ from fasteqa.sim.procedural.furnishing import ASSET_TIERS, furnish
 from fasteqa.sim.procedural.layout import check_seed, generate_house
 from fasteqa.sim.procedural.navigation import Navigator, build_nav_grid
 from fasteqa.sim.procedural.scene import House
-from fasteqa.types import Observation, Pose, SceneMetadata
+from fasteqa.types import HabitatStart, Observation, Pose, SceneMetadata
+
+_SEED = re.compile(r"^\d+$")
 
 
 def build_house(seed: int, config: HouseConfig | None = None, assets: str = "furnished") -> House:
@@ -105,6 +108,16 @@ class ProceduralSimulator:
     @property
     def navigable_area_m2(self) -> float:
         return self.navigator.area_m2
+
+    @property
+    def floor_height_m(self) -> None:
+        """None: a procedural house has one storey (its floor is z = 0)."""
+        return None
+
+    def prepare_start(self, init_pose: Pose | None, benchmark_start: HabitatStart | None) -> Pose | None:
+        """Nothing to prepare: the agent's ``reset(init_pose)`` places it (benchmark starts are for
+        HM3D scenes)."""
+        return init_pose
 
     def default_start_pose(self) -> Pose:
         """The deterministic start pose used by ``reset()`` without a pose."""
@@ -203,6 +216,16 @@ class ProceduralSimulator:
                 f"{self.scene_id}: pose ({pose.x:.2f}, {pose.y:.2f}) is not navigable (inside furniture "
                 f"or within {self.house_config.agent_radius_m} m of a wall)"
             )
+
+
+def from_scene_id(scene_id: str, **options) -> ProceduralSimulator:
+    """``ProceduralSimulator`` of a scene id "procedural:SEED" (the registry's builder)."""
+    rest = scene_id.partition(":")[2].strip()
+    if not _SEED.match(rest):
+        raise SceneError(
+            f"bad procedural scene id {scene_id!r}: expected procedural:SEED with an integer SEED"
+        )
+    return ProceduralSimulator(int(rest), **options)
 
 
 def _wrap(a: float) -> float:
