@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections import Counter
 
 import numpy as np
 import pytest
 
 from fasteqa.errors import ConfigError
-from fasteqa.sim.procedural import palette, recipes
+from fasteqa.sim.procedural import catalog, palette
 from fasteqa.sim.procedural.furnishing import furnish, model_chooser
 from fasteqa.sim.procedural.layout import generate_house
 from fasteqa.sim.procedural.scene import OBJECT_CATEGORIES
@@ -37,8 +36,8 @@ def _overlap(a, b, eps=1e-6):
 
 
 def test_specs_cover_every_object_category():
-    assert set(recipes.SPECS) == set(OBJECT_CATEGORIES)
-    for spec in recipes.SPECS.values():
+    assert set(catalog.SPECS) == set(OBJECT_CATEGORIES)
+    for spec in catalog.SPECS.values():
         assert all(lo <= hi and lo > 0 for lo, hi in (spec.depth, spec.width, spec.height))
         assert spec.colors is None or set(spec.colors) <= set(palette.OBJECT_COLORS)
 
@@ -67,7 +66,7 @@ def test_objects_lie_in_their_room_clear_of_doorways_and_each_other(houses):
             x0, y0, x1, y1 = _aabb(o)
             assert x0 >= p[:, 0].min() - 1e-6 and x1 <= p[:, 0].max() + 1e-6, (h.seed, o)
             assert y0 >= p[:, 1].min() - 1e-6 and y1 <= p[:, 1].max() + 1e-6, (h.seed, o)
-        blocking = [o for o in h.objects if recipes.SPECS[o.category].blocks]
+        blocking = [o for o in h.objects if catalog.SPECS[o.category].blocks]
         for i, a in enumerate(blocking):
             for b in blocking[i + 1 :]:
                 pair = {a.category, b.category}
@@ -136,9 +135,13 @@ def test_tiers_have_identical_metadata_apart_from_models():
             assert sum(o.model is not None for o in fur) >= len(fur) // 2
 
 
-def test_models_fall_back_to_none_without_the_asset_catalogue(monkeypatch):
-    monkeypatch.setitem(sys.modules, "fasteqa.sim.procedural.assets", None)  # import fails
-    assert model_chooser("furnished")("bed", 0.3) is None
+def test_furnished_models_come_from_the_asset_catalogue():
+    from fasteqa.sim.procedural import assets
+
+    keys = assets.model_keys("bed")
+    chosen = model_chooser("furnished")("bed", 0.3)
+    assert (chosen in keys) if keys else chosen is None
+    assert model_chooser("primitive")("bed", 0.3) is None
 
 
 def test_unknown_asset_tier_is_rejected():

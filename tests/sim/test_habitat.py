@@ -440,3 +440,29 @@ def test_make_simulator_builds_habitat(fake, hm3d_root):
     assert isinstance(s, HabitatSimulator) and s.scene_id == "00001-FakeScene01"
     assert s.reset().pose == Pose(2.0, 1.75, pytest.approx(math.pi / 2))
     s.close()
+
+
+def test_prepare_start_moves_to_the_benchmark_start_and_its_storey(sim):
+    given = Pose(9.0, 9.0, 0.0)
+    assert sim.prepare_start(given, None) is given  # no benchmark start: nothing to prepare
+    assert sim.floor_height_m == pytest.approx(FLOOR)
+    pose = sim.prepare_start(given, HabitatStart((1.0, UPPER, -2.0), (1.0, 0.0, 0.0, 0.0)))
+    assert pose == sim.pose == Pose(1.0, 2.0, pytest.approx(math.pi / 2))
+    assert sim.floor_height_m == pytest.approx(UPPER)
+    obs = sim.reset(pose)  # what the agent does with the returned pose: same place, same storey
+    assert obs.T_world_camera[2, 3] == pytest.approx(UPPER + 1.5)
+
+
+def test_scene_check_through_the_registry(fake, hm3d_root, monkeypatch):
+    from fasteqa.registry import load_target
+    from fasteqa.sim.habitat import require_habitat_sim
+    from fasteqa.sim.registry import SIMULATORS
+
+    check = load_target(SIMULATORS.get("habitat").check_scenes)
+    check(["00001-FakeScene01", "habitat:00800-ValScene001"], str(hm3d_root))
+    with pytest.raises(SceneError, match="00002-Missing0001.*1 more of the 3 scenes"):
+        check(["00002-Missing0001", "00003-Missing0002", "00001-FakeScene01"], str(hm3d_root))
+    assert require_habitat_sim() is fake
+    monkeypatch.setitem(sys.modules, "habitat_sim", None)
+    with pytest.raises(BackendNotInstalled, match="habitat"):
+        check(["00001-FakeScene01"], str(hm3d_root))

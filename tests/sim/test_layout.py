@@ -13,8 +13,9 @@ from fasteqa.sim.procedural import palette
 from fasteqa.sim.procedural.config import HouseConfig
 from fasteqa.sim.procedural.layout import generate_house
 from fasteqa.sim.procedural.navigation import BODY_HEIGHT_M, Navigator
-from fasteqa.sim.procedural.scene import CATEGORIES, ROOM_TYPES
+from fasteqa.sim.procedural.scene import CATEGORIES
 from fasteqa.sim.procedural.simulator import build_house
+from fasteqa.types import ROOM_TYPES
 
 
 def _rect(room):

@@ -12,9 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from fasteqa.errors import DataFormatError
-from fasteqa.types import QUESTION_TYPES, HabitatStart
-
-LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+from fasteqa.types import CHOICE_LETTERS, QUESTION_TYPES, HabitatStart
 
 # Benchmark labels (lowercased) -> fasteqa.types.QUESTION_TYPES. Labels that already are question
 # types (HM-EQA's location, existence, state, identification, count) map to themselves.
@@ -140,7 +138,7 @@ def require_keys(item: Any, keys: Sequence[str], path: Path, line: int) -> Mappi
 def check_answer_letter(answer: str, choices: Sequence[str], path: Path, line: int) -> str:
     """The answer letter (upper case) after checking it names one of ``choices``."""
     letter = str(answer).strip().upper()
-    valid = LETTERS[: len(choices)]
+    valid = CHOICE_LETTERS[: len(choices)]
     if len(letter) != 1 or letter not in valid:
         raise DataFormatError(
             f"answer {answer!r} does not name one of the {len(choices)} choices ({', '.join(valid)})",

@@ -40,8 +40,8 @@ from fasteqa.bench.templates import BUILDERS
 from fasteqa.config import check_range
 from fasteqa.errors import ConfigError, DataFormatError, FastEQAError
 from fasteqa.sim.base import Simulator
+from fasteqa.types import choice_letter
 
-LETTERS = "ABCD"
 OPEN_KEY = "(open)"  # counts open questions next to the category counts
 
 
@@ -78,13 +78,13 @@ def _choices(draft: Draft, balancer: _LetterBalancer, rng: np.random.Generator) 
     if draft.layout == "numeric":
         n = int(draft.truth)
         p = balancer.choose([q for q in range(4) if n - q >= 0], draft.category)
-        return [str(n - p + i) for i in range(4)], LETTERS[p]
+        return [str(n - p + i) for i in range(4)], choice_letter(p)
     if draft.layout != "free" or len(set(draft.distractors) - {draft.truth}) < 3:
         raise FastEQAError(f"template draft {draft.key!r} does not have four distinct real options")
     p = balancer.choose(list(range(4)), draft.category)
     choices = [str(d) for d in rng.permutation(list(draft.distractors))[:3]]
     choices.insert(p, draft.truth)
-    return choices, LETTERS[p]
+    return choices, choice_letter(p)
 
 
 def _start_pose(

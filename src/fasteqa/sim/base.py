@@ -167,6 +167,38 @@ def check_observation(obs: Observation, camera: CameraConfig, metadata: SceneMet
         _require(ids <= {r.id for r in metadata.rooms}, "room ids are in metadata.rooms")
 
 
+PROTOCOL_MEMBERS = (
+    "scene_id",
+    "camera",
+    "metadata",
+    "pose",
+    "navigable_area_m2",
+    "floor_height_m",
+    "prepare_start",
+    "reset",
+    "observe",
+    "turn",
+    "move_to",
+    "geodesic_distance",
+    "is_navigable",
+    "sample_navigable_point",
+    "close",
+)
+
+
+def _check_metadata(meta: SceneMetadata) -> None:
+    _require(isinstance(meta, SceneMetadata), "metadata is a SceneMetadata")
+    _require(np.asarray(meta.bounds).shape == (3, 2), "metadata.bounds is (3, 2)")
+    _require(meta.categories[:1] == ("background",), "categories[0] is 'background'")
+    for o in meta.objects:
+        _require(o.id > 0, "object ids are > 0 (0 is 'no object')")
+        _require(o.category in meta.categories, f"object category {o.category!r} is in categories")
+    if meta.rooms:
+        room_ids = {r.id for r in meta.rooms}
+        _require(all(o.room_id in room_ids for o in meta.objects), "objects lie in known rooms")
+        _require(all(set(d.rooms) <= room_ids for d in meta.doorways), "doorways join known rooms")
+
+
 def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None:
     """Exercise a simulator and raise ``SimulatorCheckError`` on any contract violation.
 
@@ -177,37 +209,12 @@ def check_simulator(sim: Simulator, rng_seed: int = 0, n_moves: int = 5) -> None
     ``sample_navigable_point`` is navigable; geodesic distances are symmetric, >= the straight-line
     distance and 0 from a point to itself; metadata is consistent.
     """
-    for name in (
-        "scene_id",
-        "camera",
-        "metadata",
-        "pose",
-        "navigable_area_m2",
-        "floor_height_m",
-        "prepare_start",
-        "reset",
-        "observe",
-        "turn",
-        "move_to",
-        "geodesic_distance",
-        "is_navigable",
-        "sample_navigable_point",
-        "close",
-    ):
+    for name in PROTOCOL_MEMBERS:
         _require(hasattr(sim, name), f"has {name}")
     camera, meta = sim.camera, sim.metadata
     _require(isinstance(camera, CameraConfig), "camera is a CameraConfig")
-    _require(isinstance(meta, SceneMetadata), "metadata is a SceneMetadata")
-    _require(np.asarray(meta.bounds).shape == (3, 2), "metadata.bounds is (3, 2)")
-    _require(meta.categories[:1] == ("background",), "categories[0] is 'background'")
+    _check_metadata(meta)
     _require(sim.navigable_area_m2 > 0, "navigable_area_m2 > 0")
-    for o in meta.objects:
-        _require(o.id > 0, "object ids are > 0 (0 is 'no object')")
-        _require(o.category in meta.categories, f"object category {o.category!r} is in categories")
-    if meta.rooms:
-        room_ids = {r.id for r in meta.rooms}
-        _require(all(o.room_id in room_ids for o in meta.objects), "objects lie in known rooms")
-        _require(all(set(d.rooms) <= room_ids for d in meta.doorways), "doorways join known rooms")
 
     floor = sim.floor_height_m
     _require(floor is None or math.isfinite(float(floor)), "floor_height_m is None or a finite height")

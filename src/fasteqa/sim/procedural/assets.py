@@ -70,6 +70,12 @@ def _table(b: MeshBuilder, m: int, legs: int) -> None:
 def _recipe(b: MeshBuilder, category: str, main: int) -> None:
     """Parts of a category in the canonical frame (front +x, up +z, unit box)."""
     mat = {name: b.material(name, rgb) for name, rgb in _FIXED.items()}
+    if not (_furniture_parts(b, mat, category, main) or _fixture_parts(b, mat, category, main)):
+        b.add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0)), main)
+
+
+def _furniture_parts(b: MeshBuilder, mat: dict[str, int], category: str, main: int) -> bool:
+    """Seating, beds, tables, storage, lamps and plants; False for other categories."""
     add = b.add
     if category == "bed":
         add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 0.3)), mat["wood"])
@@ -77,36 +83,44 @@ def _recipe(b: MeshBuilder, category: str, main: int) -> None:
         add(box((-0.2, -0.49, 0.3), (0.5, 0.49, 0.53)), main)  # duvet
         add(box((-0.44, -0.4, 0.5), (-0.28, 0.4, 0.6)), mat["white"])  # pillow
         add(box((-0.5, -0.5, 0.0), (-0.45, 0.5, 1.0)), mat["wood"])  # headboard
-    elif category in ("sofa", "armchair"):
+        return True
+    if category in ("sofa", "armchair"):
         add(box((-0.5, -0.5, 0.1), (0.5, 0.5, 0.45)), main)
         add(box((-0.5, -0.5, 0.1), (-0.22, 0.5, 1.0)), main)
         for s in (-1, 1):
             add(box((-0.5, min(s * 0.5, s * 0.38), 0.1), (0.5, max(s * 0.5, s * 0.38), 0.65)), main)
         for part in _legs(0.1, inset=0.08, r=0.03):
             add(part, mat["dark"])
-    elif category == "chair":
+        return True
+    if category == "chair":
         add(box((-0.5, -0.5, 0.45), (0.5, 0.5, 0.52)), main)
         add(box((-0.5, -0.5, 0.52), (-0.4, 0.5, 1.0)), main)
         for part in _legs(0.45, inset=0.07, r=0.035):
             add(part, mat["wood"])
-    elif category in ("dining table", "coffee table"):
+        return True
+    if category in ("dining table", "coffee table"):
         _table(b, main, mat["wood"] if category == "coffee table" else mat["dark"])
-    elif category == "desk":
+        return True
+    if category == "desk":
         add(box((-0.5, -0.5, 0.93), (0.5, 0.5, 1.0)), main)
         add(box((-0.45, 0.2, 0.0), (0.45, 0.5, 0.93)), main)  # drawer block
         add(box((-0.45, -0.5, 0.0), (0.45, -0.45, 0.93)), main)  # side panel
-    elif category == "tv":
+        return True
+    if category == "tv":
         add(box((-0.5, -0.5, 0.0), (0.35, 0.5, 1.0)), main)
         add(box((0.35, -0.46, 0.06), (0.5, 0.46, 0.94)), b.material("screen", (0.03, 0.03, 0.04), "screen"))
-    elif category == "lamp":
+        return True
+    if category == "lamp":
         add(cylinder((0, 0, 0.02), 0.3, 0.02), mat["metal"])
         add(cylinder((0, 0, 0.4), 0.04, 0.38, segments=6), mat["metal"])
         add(cylinder((0, 0, 0.86), 0.5, 0.14), b.material("shade", (0.95, 0.9, 0.75), "light"))
-    elif category == "plant":
+        return True
+    if category == "plant":
         add(cylinder((0, 0, 0.15), 0.3, 0.15), mat["pot"])
         add(cylinder((0, 0, 0.62), 0.5, 0.32, segments=10), main)
         add(cylinder((0, 0, 0.9), 0.32, 0.1, segments=10), main)
-    elif category in ("bookshelf", "shelf"):
+        return True
+    if category in ("bookshelf", "shelf"):
         add(box((-0.5, -0.5, 0.0), (-0.4, 0.5, 1.0)), main)  # back
         for s in (-1, 1):
             add(box((-0.5, min(s * 0.5, s * 0.45), 0.0), (0.5, max(s * 0.5, s * 0.45), 1.0)), main)
@@ -116,7 +130,8 @@ def _recipe(b: MeshBuilder, category: str, main: int) -> None:
             for k, z in enumerate((0.04, 0.29, 0.54, 0.79)):
                 lo, hi = -0.42 + 0.05 * (k % 2), 0.4 - 0.07 * (k % 3)
                 add(box((-0.38, lo, z), (0.25, hi, z + 0.17)), mat["dark"] if k % 2 else mat["pot"])
-    elif category in ("wardrobe", "nightstand", "kitchen cabinet", "fridge"):
+        return True
+    if category in ("wardrobe", "nightstand", "kitchen cabinet", "fridge"):
         add(box((-0.5, -0.5, 0.0), (0.47, 0.5, 1.0)), main)
         if category == "kitchen cabinet":
             add(box((-0.5, -0.5, 0.94), (0.5, 0.5, 1.0)), mat["dark"])
@@ -132,15 +147,24 @@ def _recipe(b: MeshBuilder, category: str, main: int) -> None:
             z = 0.6 if category == "fridge" else 0.5
             add(box((0.47, -0.48, z - 0.01), (0.5, 0.48, z + 0.01)), mat["dark"])
         add(box((0.47, 0.06, 0.45), (0.5, 0.1, 0.65)), mat["metal"])  # handle
-    elif category == "toilet":
+        return True
+    return False
+
+
+def _fixture_parts(b: MeshBuilder, mat: dict[str, int], category: str, main: int) -> bool:
+    """Bathroom, kitchen and gym fixtures, cars, paintings and rugs; False for other categories."""
+    add = b.add
+    if category == "toilet":
         add(box((-0.5, -0.4, 0.45), (-0.2, 0.4, 1.0)), main)  # tank
         add(cylinder((0.12, 0, 0.25), (0.38, 0.34), 0.25), main)
         add(cylinder((0.12, 0, 0.52), (0.38, 0.34), 0.02), mat["white"])
-    elif category == "washbasin":
+        return True
+    if category == "washbasin":
         add(cylinder((-0.1, 0, 0.4), 0.16, 0.4), main)
         add(box((-0.5, -0.5, 0.8), (0.5, 0.5, 1.0)), main)
         add(box((-0.3, -0.35, 0.99), (0.35, 0.35, 1.0)), mat["metal"])
-    elif category == "bathtub":
+        return True
+    if category == "bathtub":
         add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 0.1)), main)
         for lo, hi in (
             ((-0.5, -0.5), (0.5, -0.42)),
@@ -149,45 +173,53 @@ def _recipe(b: MeshBuilder, category: str, main: int) -> None:
             ((0.45, -0.5), (0.5, 0.5)),
         ):
             add(box((*lo, 0.0), (*hi, 1.0)), main)
-    elif category == "shower":
+        return True
+    if category == "shower":
         add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 0.05)), main)
         add(box((0.48, -0.5, 0.05), (0.5, 0.5, 1.0)), mat["glass"])
         add(box((-0.5, 0.48, 0.05), (0.5, 0.5, 1.0)), mat["glass"])
         add(cylinder((-0.45, 0, 0.55), 0.02, 0.45, segments=6), mat["metal"])
         add(cylinder((-0.4, 0, 0.95), 0.08, 0.02, segments=8), mat["metal"])
-    elif category == "stove":
+        return True
+    if category == "stove":
         add(box((-0.5, -0.5, 0.0), (0.49, 0.5, 0.95)), main)
         add(box((-0.5, -0.5, 0.95), (0.5, 0.5, 1.0)), mat["dark"])
         add(box((0.49, -0.35, 0.2), (0.5, 0.35, 0.7)), mat["dark"])  # oven door
-    elif category == "washing machine":
+        return True
+    if category == "washing machine":
         add(box((-0.5, -0.5, 0.0), (0.47, 0.5, 1.0)), main)
         add(cylinder((0.485, 0, 0.5), 0.3, 0.015, axis=0), mat["dark"])
-    elif category == "treadmill":
+        return True
+    if category == "treadmill":
         add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 0.12)), mat["dark"])
         add(box((-0.45, -0.4, 0.12), (0.45, 0.4, 0.14)), main)
         for s in (-1, 1):
             add(box((0.35, s * 0.46 - 0.04, 0.0), (0.42, s * 0.46 + 0.04, 0.9)), mat["metal"])
         add(box((0.3, -0.5, 0.85), (0.5, 0.5, 1.0)), main)
-    elif category == "exercise bike":
+        return True
+    if category == "exercise bike":
         add(box((-0.5, -0.1, 0.0), (0.5, 0.1, 0.08)), mat["dark"])
         add(box((-0.15, -0.08, 0.08), (0.05, 0.08, 0.65)), main)
         add(box((-0.3, -0.2, 0.62), (0.0, 0.2, 0.7)), mat["dark"])  # saddle
         add(box((0.25, -0.06, 0.08), (0.35, 0.06, 0.95)), main)
         add(box((0.2, -0.5, 0.9), (0.4, 0.5, 1.0)), mat["dark"])  # handlebar
         add(cylinder((0.25, 0, 0.3), 0.22, 0.06, axis=1), main)
-    elif category == "car":
+        return True
+    if category == "car":
         add(box((-0.5, -0.5, 0.15), (0.5, 0.5, 0.55)), main)
         add(box((-0.3, -0.44, 0.55), (0.22, 0.44, 1.0)), mat["glass"])
         for sx in (-0.32, 0.32):
             for sy in (-0.44, 0.44):
                 add(cylinder((sx, sy, 0.18), 0.18, 0.06, axis=1), mat["dark"])
-    elif category == "painting":
+        return True
+    if category == "painting":
         add(box((-0.5, -0.5, 0.0), (0.3, 0.5, 1.0)), mat["wood"])
         add(box((0.3, -0.44, 0.06), (0.5, 0.44, 0.94)), main)
-    elif category == "rug":
+        return True
+    if category == "rug":
         add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0)), main)
-    else:
-        add(box((-0.5, -0.5, 0.0), (0.5, 0.5, 1.0)), main)
+        return True
+    return False
 
 
 _PRIMITIVE_CACHE: dict[str, Mesh] = {}

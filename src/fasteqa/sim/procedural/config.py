@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, fields
 
 from fasteqa.config import check_positive, check_range
 from fasteqa.errors import ConfigError
-from fasteqa.sim.procedural.scene import ROOM_TYPES
+from fasteqa.types import ROOM_TYPES
 
 # Side-length range (metres) of each room type: both sides of the rectangle are drawn from it.
 # For the hallway it is the corridor width; its length follows from the rooms along it.

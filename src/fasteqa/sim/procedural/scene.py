@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fasteqa.types import ROOM_TYPES as _ROOM_TYPES
 from fasteqa.types import DoorwayInfo, NavGrid, ObjectInfo, RoomInfo
 
 
@@ -83,5 +82,3 @@ OBJECT_CATEGORIES = (
     "rug",
 )
 CATEGORIES = STRUCTURE_CATEGORIES + OBJECT_CATEGORIES
-
-ROOM_TYPES = _ROOM_TYPES  # shared with perception's default room vocabulary
