@@ -5,7 +5,7 @@ Object-local frame of a model ("canonical frame"): the model fills the unit box
 x, y in [-0.5, 0.5], z in [0, 1]; it faces +x (its front, e.g. a TV screen or the seat side of a
 sofa, looks along +x) and stands on z = 0. The renderer scales it to ``ObjectInfo.size_m``
 (local x, y, z extents), rotates it by ``yaw_rad`` about +z and puts its box centre at
-``ObjectInfo.position``; so an object with yaw 0 faces world +x (as furnishing.py places them).
+``ObjectInfo.position``; so an object with yaw 0 faces world +x (as placement.py places them).
 """
 
 from __future__ import annotations
