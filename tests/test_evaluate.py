@@ -32,6 +32,7 @@ from fasteqa.runner import rundir
 from fasteqa.types import (
     AnswerResult,
     EpisodeResult,
+    EpisodeTask,
     MemoryItem,
     Observation,
     ParsedQuestion,
@@ -56,6 +57,10 @@ class FakeSim:
         self.navigable_area_m2 = 24.0
         self.metadata = SceneMetadata(scene_id, np.array([[0.0, 6.0], [0.0, 4.0], [0.0, 2.5]]))
         self.closed = False
+        self.floor_height_m = None
+
+    def prepare_start(self, init_pose, benchmark_start):
+        return init_pose
 
     def close(self) -> None:
         self.closed = True
@@ -102,7 +107,11 @@ class FakeAgent:
     def __init__(self, config: FakeConfig, perception: FakePerception):
         self.seed, self.perception = config.seed, perception
 
-    def run(self, sim, question: Question, observer=None) -> EpisodeResult:
+    def step_budget(self, navigable_area_m2: float) -> int:
+        return 14
+
+    def run(self, sim, question: EpisodeTask, observer=None) -> EpisodeResult:
+        assert isinstance(question, EpisodeTask)  # never the benchmark's Question with its answer
         if "boom" in question.question_id:
             raise RuntimeError("simulated failure inside the episode")
         if "crash" in question.question_id:
@@ -151,7 +160,8 @@ class FakeAgent:
                     [FakeFrontier((2.0, 2.0), 0.8, 12)],
                     [FakeFrontier((5.5, 3.5), 0.4, 4)],
                 )
-        letter = question.answer if h % 3 else "D"
+        # The double answers by the rule make_questions sets answers with, except when h % 3 == 0.
+        letter = "ABCD"[int(question.question_id[1:4]) % 4] if h % 3 else "D"
         if question.choices is None:
             letter = "a sofa"
         mem_obs = Observation(
@@ -162,7 +172,7 @@ class FakeAgent:
             pose=Pose(1, 1),
         )
         result = EpisodeResult(
-            question=question,
+            task=question,
             parsed=ParsedQuestion((Target("sofa"),), ("living room",), "identification"),
             answer=AnswerResult(letter, reasoning="I saw <script>alert(1)</script> a sofa"),
             steps=tuple(records),
@@ -171,7 +181,6 @@ class FakeAgent:
             stopped=True,
             stop_reason="decider",
             path_length_m=1.5 * n_steps,
-            first_evidence_step=1,
             navigable_area_m2=sim.navigable_area_m2,
         )
         if observer is not None:

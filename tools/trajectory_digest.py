@@ -49,7 +49,7 @@ def run_fingerprints(run_dir: Path) -> dict[str, dict]:
 
 
 def first_difference(a: dict, b: dict) -> str:
-    for i, (sa, sb) in enumerate(zip(a["trajectory"], b["trajectory"])):
+    for i, (sa, sb) in enumerate(zip(a["trajectory"], b["trajectory"], strict=False)):
         if sa != sb:
             return f"step {i}: {sa} != {sb}"
     if len(a["trajectory"]) != len(b["trajectory"]):

@@ -279,12 +279,10 @@ def load_rows(out_dir: str | Path) -> list[dict[str, Any]]:
 
 
 def benchmark_kind(rows: Sequence[dict[str, Any]]) -> str:
-    """The benchmark family of a run's rows ("procedural", "hm-eqa", ...; procedural when mixed)."""
-    from fasteqa.bench.metrics import BENCHMARK_KINDS
+    """The benchmark kind of a run's rows (``fasteqa.bench.registry.benchmark_kind_of_rows``)."""
+    from fasteqa.bench.registry import benchmark_kind_of_rows
 
-    kinds = {str(r.get("benchmark") or "procedural") for r in rows}
-    kind = kinds.pop() if len(kinds) == 1 else "procedural"
-    return kind if kind in BENCHMARK_KINDS else "procedural"
+    return benchmark_kind_of_rows(rows)
 
 
 def summarize_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:

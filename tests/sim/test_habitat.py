@@ -427,7 +427,7 @@ def test_agent_runs_end_to_end_on_habitat(fake, hm3d_root):
     q = Question("hm-eqa-0000", "00001-FakeScene01", "Is there a bed in the house?", choices=("Yes", "No"),
                  answer="A", category="existence", habitat_start=GROUND_START, benchmark="hm-eqa")
     with HabitatSimulator(q.scene_id, str(hm3d_root), camera=cfg.camera, start=q.habitat_start) as s:
-        result = agent.run(s, q)
+        result = agent.run(s, q.task())
     assert result.answer.answer == "A"  # the bed is in the other room: it had to explore to see it
     assert result.path_length_m > 0.5 and len(result.steps) <= result.max_steps
 

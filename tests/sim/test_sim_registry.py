@@ -72,7 +72,7 @@ def test_toy_simulator_in_the_runners_choices(toy):
     with pytest.raises(ConfigError, match="not a toy benchmark or scene, so --sim toy cannot load it"):
         runner_sims.resolve_simulator("procedural", "toy", environ={})
     sim = make_simulator(choice.scene_spec("whatever"), camera=SMALL, **choice.simulator_kwargs())
-    assert runner_sims.place_agent(sim, q) is q
+    assert sim.prepare_start(q.init_pose, q.habitat_start) is None  # the scene's own start
 
 
 def test_plugin_module_registers_through_the_environment(monkeypatch):
@@ -98,10 +98,8 @@ def test_procedural_prepare_start_returns_the_given_pose():
     assert sim.floor_height_m is None  # rows keep floor_height_m null for procedural houses
 
 
-def test_place_agent_needs_a_start_for_hm3d_benchmarks():
-    sim = ProceduralSimulator(2, assets="primitive", camera=SMALL)
+def test_hm3d_benchmark_questions_need_a_start():
     q = Question("q", "00800-X", "?", benchmark="open-eqa")
-    with pytest.raises(SceneError, match="no start pose in the benchmark file \\(OpenEQA v0 gives none"):
-        runner_sims.place_agent(sim, q)
+    assert "no start pose in the benchmark file (OpenEQA v0 gives none" in runner_sims.missing_start(q)
     placed = Question("q", "00800-X", "?", benchmark="a-eqa", init_pose=Pose(0, 0))
     assert runner_sims.missing_start(placed) is None

@@ -3,7 +3,7 @@ question, and turn the ``EpisodeResult`` into a results.jsonl row (DESIGN §4.4)
 
 A worker process keeps its last simulator (a house and its GL context, or an HM3D scene, are costly
 to build) and its perception bundle (models are costly to load) between episodes. In habitat the
-agent is placed at each question's start (``fasteqa.runner.simulators.place_agent``), so questions
+agent is placed at each question's start (``Simulator.prepare_start``), so questions
 of one scene on different storeys share the simulator. Any exception inside an
 episode becomes the row's ``error``; the traceback is saved in the episode folder.
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from fasteqa.errors import ConfigError, SceneError
-from fasteqa.runner.simulators import SimulatorChoice, missing_start, place_agent
+from fasteqa.runner.simulators import SimulatorChoice, missing_start
 from fasteqa.types import STAGES, EpisodeResult, Question, StepRecord
 
 DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
@@ -161,11 +161,12 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
         comp = _resolve(task.components)
         config = dataclasses.replace(task.config, seed=task.seed)
         choice, question = task.simulator, task.question
-        reason = missing_start(question) if choice.kind == "habitat" else None
+        reason = missing_start(question)
         if reason is not None:
             raise SceneError(reason)
         sim = _simulator(comp, choice.scene_spec(question.scene_id), config, choice.simulator_kwargs())
-        question = place_agent(sim, question)  # habitat: the question's start and storey
+        # habitat: the benchmark's start, which also selects the storey; else the question's pose
+        start = sim.prepare_start(question.init_pose, question.habitat_start)
         perception = _perception(comp, config)
         agent = comp.build_agent(config, perception)
         observers: list[Any] = []
@@ -179,10 +180,10 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
             observers.append(_StepReporter(task.label, budget, step_sink))
         usage_before = _usage(perception)
         # The agent gets the question as asked and its start, never the ground truth.
-        result = agent.run(sim, question.task(), _Tee(observers) if observers else None)
+        result = agent.run(sim, question.task(start), _Tee(observers) if observers else None)
         usage = _usage_delta(_usage(perception), usage_before)
         row = build_row(task, result, usage, time.perf_counter() - t0)
-        floor = getattr(sim, "floor_height_m", None)  # habitat: the storey the episode ran on
+        floor = sim.floor_height_m  # habitat: the storey the episode ran on
         row["floor_height_m"] = None if floor is None else round(float(floor), 4)
         row = judge_row(row, perception, config, task.judge_cache)
     except Exception as e:  # noqa: BLE001 - an episode's failure is recorded in its row

@@ -7,7 +7,7 @@ need a data folder and how their scenes are checked all come from the registries
 (``fasteqa.bench.registry``, ``fasteqa.sim.registry``).
 ``resolve_simulator`` turns the command-line choice into a ``SimulatorChoice`` (checked in the
 parent process, so a wrong choice is one error line instead of one failed episode per question);
-``check_scenes`` finds every scene before anything runs; ``place_agent`` puts the agent at a
+``check_scenes`` finds every scene before anything runs; the runner puts the agent at a
 question's habitat start in a worker.
 """
 
@@ -184,23 +184,3 @@ def check_scenes(choice: SimulatorChoice, questions: Iterable[Question]) -> None
         return
     scene_ids = [q.scene_id for q in questions if missing_start(q) is None]
     load_target(target)(scene_ids, choice.hm3d_root or "")
-
-
-def place_agent(sim: Any, question: Question) -> Question:
-    """Put the agent at the question's start and return the question the agent should run.
-
-    A question with a benchmark start (``habitat_start``) goes through ``sim.prepare_start``: the
-    habitat simulator moves there (which also selects the storey) and the returned question's
-    ``init_pose`` is that pose in our frame, so the agent's own ``reset(init_pose)`` keeps it and
-    the storey. A benchmark question without a start raises SceneError (its episode's row says so);
-    a question of ``fasteqa run`` without one starts at ``--start`` or the scene's default start.
-    Questions without a benchmark start are returned unchanged (``prepare_start`` would return
-    their ``init_pose``).
-    """
-    reason = missing_start(question)
-    if reason is not None:
-        raise SceneError(reason)
-    if question.habitat_start is None:
-        return question
-    pose = sim.prepare_start(question.init_pose, question.habitat_start)
-    return dataclasses.replace(question, init_pose=pose)
