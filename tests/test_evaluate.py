@@ -256,11 +256,18 @@ def write_benchmark(path: Path, questions: list[Question]) -> str:
 
 
 @dataclass(frozen=True)
+class FakePerceptionConfig:
+    judge: str = "fake-judge"
+
+
+@dataclass(frozen=True)
 class FakeConfig:
-    """TEST DOUBLE of FastEQAConfig: what the runner uses of it (seed, to_dict, pickling)."""
+    """TEST DOUBLE of FastEQAConfig: what the runner uses of it (seed, perception.judge, to_dict,
+    pickling)."""
 
     policy: str = "blind"
     seed: int = 0
+    perception: FakePerceptionConfig = FakePerceptionConfig()
 
     def to_dict(self) -> dict:
         return {"policy": self.policy, "seed": self.seed}

@@ -16,7 +16,7 @@ from typing import Any
 from fasteqa.perception.base import ROLES
 from fasteqa.report import html as H
 from fasteqa.runner import rundir
-from fasteqa.runner.episode import STAGES
+from fasteqa.types import STAGES
 
 
 def _load_json(path: Path) -> dict[str, Any]:

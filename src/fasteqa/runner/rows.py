@@ -1,0 +1,157 @@
+"""The results.jsonl row of an episode (docs/formats.md): from the agent's ``EpisodeResult`` and
+the benchmark's ground truth, which only the runner sees; the row of a failed episode."""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from fasteqa.types import STAGES, EpisodeResult, Question, StepRecord
+
+if TYPE_CHECKING:
+    from fasteqa.runner.episode import EpisodeTask
+
+
+def first_evidence_step(records: Sequence[StepRecord], evidence: Sequence[int]) -> int | None:
+    """Exploration steps taken before the first view with an evidence object in it (None when no
+    view showed one, or the benchmark names no evidence). Computed by the runner from each step's
+    visible objects: the agent never sees the evidence."""
+    wanted, steps = set(evidence), 0
+    if not wanted:
+        return None
+    for record in records:
+        if wanted & set(record.visible_objects):
+            return steps
+        steps += record.counts_toward_budget
+    return None
+
+
+def is_correct(question: Question, prediction: str | None) -> bool | None:
+    """Multiple choice: the predicted letter equals the answer letter; open questions: None."""
+    if not question.is_multiple_choice or question.answer is None:
+        return None
+    if not prediction:
+        return False
+    return prediction.strip().upper()[:1] == question.answer.strip().upper()[:1]
+
+
+def _base_row(task: EpisodeTask) -> dict[str, Any]:
+    q = task.question
+    return {
+        "question_id": q.question_id,
+        "trial": task.trial,
+        "seed": task.seed,
+        "benchmark": q.benchmark,
+        "scene_id": q.scene_id,
+        "simulator": task.simulator.kind,
+        "question": q.question,
+        "category": q.category,
+        "label": q.label,
+        "choices": list(q.choices) if q.choices else None,
+        "answer": q.answer,
+        "gt_path_length_m": q.gt_path_length_m,
+        "evidence": list(q.evidence),
+        "episode_dir": None if task.episode_dir is None else f"episodes/{Path(task.episode_dir).name}",
+    }
+
+
+def build_row(
+    task: EpisodeTask, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
+) -> dict[str, Any]:
+    """The results.jsonl row of a finished episode (keys of DESIGN §4.4 plus a few more)."""
+    q = task.question
+    prediction = result.answer.answer
+    # ``steps`` counts the exploration steps the budget limits (the agent's own count): not the
+    # initial spin, not the final stop / done record. ``frames`` counts every record.
+    n_steps = sum(1 for s in result.steps if s.counts_toward_budget)
+    stage_totals = Counter()
+    step_calls = Counter()
+    for s in result.steps:
+        stage_totals.update({k: float(v) for k, v in s.timings_s.items()})
+        step_calls.update(s.model_calls)
+    # Seconds summed over the episode's steps, per stage (summary.json divides by the steps).
+    step_time = {"total": sum(stage_totals.values()), **{k: stage_totals.get(k, 0.0) for k in STAGES}}
+    model_calls = {r: int(c.get("calls", 0)) for r, c in usage.items() if c.get("calls")} or dict(step_calls)
+    prompt_t = sum(int(c.get("prompt_tokens", 0)) for c in usage.values())
+    completion_t = sum(int(c.get("completion_tokens", 0)) for c in usage.values())
+    row = _base_row(task)
+    row.update(
+        {
+            "prediction": prediction,
+            "correct": is_correct(q, prediction),
+            "llm_score": None,
+            "steps": n_steps,
+            "max_steps": result.max_steps,
+            "frames": len(result.steps),
+            "first_evidence_step": first_evidence_step(result.steps, q.evidence),
+            "path_length_m": round(float(result.path_length_m), 4),
+            "start_pose": _pose_dict(result.steps[0].pose) if result.steps else None,
+            "navigable_area_m2": result.navigable_area_m2,
+            "stopped": result.stopped,
+            "stop_reason": result.stop_reason,
+            "targets": [t.text for t in result.parsed.targets],
+            "rooms": list(result.parsed.rooms),
+            "question_type": result.parsed.question_type,
+            "memory_size": len(result.memory),
+            "step_time_s": {k: round(v, 6) for k, v in step_time.items()},
+            "episode_time_s": round(wall_time_s, 4),
+            "model_calls": model_calls,
+            "tokens": {"prompt": prompt_t, "completion": completion_t, "total": prompt_t + completion_t},
+            "reasoning": (result.answer.reasoning or "")[:4000],
+            "extra_answers": list(q.extra_answers),
+            "error": None,
+        }
+    )
+    return row
+
+
+def _pose_dict(pose: Any) -> dict[str, float]:
+    """Where the agent started, our world frame: {x, y} metres, yaw radians."""
+    return {"x": round(float(pose.x), 4), "y": round(float(pose.y), 4), "yaw": round(float(pose.yaw_rad), 5)}
+
+
+def judge_row(row: dict[str, Any], perception: Any, config: Any, cache_path: str | None) -> dict[str, Any]:
+    """The row with ``llm_score`` (σ in 1..5) set by the perception bundle's judge when it is an open
+    question (``fasteqa.bench.judge.score_open_answers``: cached, σ = 1 when unanswered)."""
+    if row.get("choices") or row.get("answer") is None:
+        return row
+    from fasteqa.bench.judge import score_open_answers
+
+    judge = perception.judge
+    return score_open_answers([row], judge, cache_path=cache_path, judge_name=str(config.perception.judge))[0]
+
+
+def error_row(task: EpisodeTask, exc: BaseException, wall_time_s: float = 0.0) -> dict[str, Any]:
+    """The row of an episode that failed: wrong for multiple choice, σ = 1 for open questions."""
+    q = task.question
+    row = _base_row(task)
+    row.update(
+        {
+            "prediction": None,
+            "correct": False if q.is_multiple_choice else None,
+            "llm_score": 1 if not q.is_multiple_choice and q.answer is not None else None,
+            "steps": 0,
+            "max_steps": None,
+            "first_evidence_step": None,
+            "path_length_m": None,
+            "start_pose": None,
+            "floor_height_m": None,
+            "navigable_area_m2": None,
+            "stopped": False,
+            "stop_reason": "error",
+            "targets": list(q.targets),
+            "rooms": list(q.rooms),
+            "question_type": None,
+            "memory_size": 0,
+            "step_time_s": None,
+            "episode_time_s": round(wall_time_s, 4),
+            "model_calls": {},
+            "tokens": {"prompt": 0, "completion": 0, "total": 0},
+            "reasoning": "",
+            "extra_answers": list(q.extra_answers),
+            "error": f"{type(exc).__name__}: {exc}"[:2000],
+        }
+    )
+    return row
