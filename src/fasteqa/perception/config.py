@@ -1,13 +1,14 @@
 """Perception configuration: which backend serves each role, and the backends' settings.
 
-The ``openai`` and ``hf`` sub-configs are defined next to their backends
-(``openai_api.OpenAIConfig``, ``hf.HFConfig``) and imported lazily by name here, so that building a
-``PerceptionConfig`` never imports a model library.
+The backends, the roles each can serve and their settings classes come from
+``perception.registry.BACKENDS``. The ``openai`` and ``hf`` settings are defined next to their
+backends (``openai_api.OpenAIConfig``, ``hf.HFConfig``) and imported lazily through the registry,
+so that building a ``PerceptionConfig`` never imports a model library.
 """
 
 from __future__ import annotations
 
-import importlib
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,39 +16,28 @@ from typing import Any
 from fasteqa.config import check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES
-
-# Backends and the roles each can serve (the factory checks every role's choice against this).
-BACKEND_ROLES: dict[str, tuple[str, ...]] = {
-    "semantic": ROLES,
-    "lexical": ("parser", "judge"),
-    "openai": ("parser", "room_classifier", "question_relevance", "reasoner", "judge"),
-    "hf": ("parser", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner"),
-}
-# Where the model backends' config classes live (imported only when needed).
-_SUB_CONFIGS = {
-    "openai": ("fasteqa.perception.openai_api", "OpenAIConfig"),
-    "hf": ("fasteqa.perception.hf", "HFConfig"),
-}
+from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
 
 
-def _sub_config_class(name: str) -> type | None:
-    module, cls = _SUB_CONFIGS[name]
-    try:
-        return getattr(importlib.import_module(module), cls)
-    except ModuleNotFoundError as e:
-        if e.name == module:  # the backend module itself is absent from this installation
-            return None
-        raise
+def __getattr__(name: str) -> Any:
+    # ``BACKEND_ROLES`` (backend -> the roles it serves) is read from the registry each time, so
+    # that backends registered later (plugins, tests) are in it.
+    if name == "BACKEND_ROLES":
+        return {s.name: s.roles for s in BACKENDS}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _lazy(name: str):
+    """Default of the settings field of backend ``name``: its settings class's defaults, or None
+    when the class is not installed or has no usable defaults (hf needs a model name)."""
+
     def make():
-        cls = _sub_config_class(name)
+        cls = settings_class(name)
         if cls is None:
             return None
         try:
             return cls()
-        except ConfigError:  # no usable defaults (hf needs a model name): set it when used
+        except ConfigError:  # no usable defaults: set it when used
             return None
 
     return field(default_factory=make)
@@ -123,7 +113,8 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class PerceptionConfig:
-    """Which backend serves each perception role (``semantic``, ``lexical``, ``openai``, ``hf``)."""
+    """Which backend serves each perception role (a name of ``registry.BACKENDS``: ``semantic``,
+    ``lexical``, ``openai``, ``hf``, ...), and the backends' settings."""
 
     parser: str = "semantic"
     """Question parser backend (``semantic`` and ``lexical`` both use the lexical parser)."""
@@ -146,20 +137,22 @@ class PerceptionConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     """Perception noise of the semantic backend."""
     openai: Any = _lazy("openai")
-    """Settings of the ``openai`` backend (``openai_api.OpenAIConfig``)."""
+    """Settings of the ``openai`` backend (``openai_api.OpenAIConfig``); its ``room_vocabulary`` is
+    kept equal to ``perception.room_vocabulary``."""
     hf: Any = _lazy("hf")
-    """Settings of the ``hf`` backend (``hf.HFConfig``); None until a model is named."""
+    """Settings of the ``hf`` backend (``hf.HFConfig``); None until a model is named. Its
+    ``room_vocabulary`` is kept equal to ``perception.room_vocabulary``."""
     cache_dir: str | None = None
     """Directory of the on-disk model response cache; None = no cache."""
 
     def __post_init__(self) -> None:
         for role in ROLES:
             backend = getattr(self, role)
-            check_choice(f"perception.{role} backend", backend, tuple(BACKEND_ROLES))
-            if role not in BACKEND_ROLES[backend]:
-                valid = [b for b, roles in BACKEND_ROLES.items() if role in roles]
+            check_choice(f"perception.{role} backend", backend, BACKENDS.names())
+            if role not in BACKENDS.get(backend).roles:
                 raise ConfigError(
-                    f"backend {backend!r} cannot serve the {role} role; valid: {', '.join(valid)}"
+                    f"backend {backend!r} cannot serve the {role} role; "
+                    f"valid: {', '.join(backends_for_role(role))}"
                 )
         if isinstance(self.room_vocabulary, str) or not self.room_vocabulary:
             raise ConfigError(
@@ -173,13 +166,27 @@ class PerceptionConfig:
                 object.__setattr__(self, name, _build(cls, value, name))
             elif not isinstance(value, cls):
                 raise ConfigError(f"perception.{name} must be a {cls.__name__}, got {value!r}")
-        for name in _SUB_CONFIGS:
+        for name in _settings_fields():
             value = getattr(self, name)
+            if name == "semantic":  # built and checked above
+                continue
             if isinstance(value, Mapping):
-                cls = _sub_config_class(name)
+                cls = settings_class(name)
                 if cls is None:
                     raise ConfigError(f"perception.{name} is set but the {name} backend is not available")
-                object.__setattr__(self, name, _build(cls, value, name))
+                value = _build(cls, value, name)
+            # Every backend uses perception.room_vocabulary: the model settings carry a copy.
+            if getattr(value, "room_vocabulary", self.room_vocabulary) != self.room_vocabulary:
+                value = dataclasses.replace(value, room_vocabulary=self.room_vocabulary)
+            object.__setattr__(self, name, value)
+
+    def settings(self, backend: str) -> Any:
+        """The settings object of ``backend``: the field of that name (``perception.openai``),
+        else its settings class's defaults; None when it has no settings class."""
+        if backend in _settings_fields():
+            return getattr(self, backend)
+        cls = settings_class(backend)
+        return None if cls is None else cls()
 
     @property
     def backends(self) -> tuple[str, ...]:
@@ -197,3 +204,10 @@ def _build(cls: type, values: Mapping[str, Any], name: str) -> Any:
         return cls(**values)
     except TypeError as e:
         raise ConfigError(f"invalid perception.{name} settings {dict(values)!r}: {e}") from e
+
+
+
+def _settings_fields() -> tuple[str, ...]:
+    """Backends whose settings have a field of their name in ``PerceptionConfig``."""
+    names = {f.name for f in dataclasses.fields(PerceptionConfig)}
+    return tuple(s.name for s in BACKENDS if s.config is not None and s.name in names)

@@ -28,8 +28,10 @@ Generated texts and p("yes") values go through the response cache when one is gi
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,7 +41,19 @@ from fasteqa.perception import prompts
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection, Usage
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.images import image_hash
-from fasteqa.types import AnswerResult, MemoryItem, Observation, ParsedQuestion, Question, StopDecision
+from fasteqa.perception.lexical import ParserFallback
+from fasteqa.types import (
+    CHOICE_LETTERS,
+    AnswerResult,
+    MemoryItem,
+    Observation,
+    ParsedQuestion,
+    Question,
+    StopDecision,
+)
+
+if TYPE_CHECKING:
+    from fasteqa.perception.config import PerceptionConfig
 
 YES_WORDS = ("Yes", "yes", "YES")
 NO_WORDS = ("No", "no", "NO")
@@ -132,10 +146,22 @@ class HFBackend:
         self.config = config
         self.cache = cache
         self.usage = Usage()
-        self.fallbacks: dict[str, int] = {}
-        self._fallback_parser = fallback_parser
+        self.fallbacks: Counter = Counter()  # "parser"
+        self._fallback = ParserFallback(fallback_parser, config.room_vocabulary)
         self._models: dict[tuple[str, str], object] = {}
         self._p_yes_params = {"op": "p_yes", "dtype": config.dtype}
+
+    @classmethod
+    def from_config(
+        cls,
+        config: PerceptionConfig,
+        *,
+        settings: HFConfig,
+        cache: ResponseCache | None = None,
+        fallback_parser=None,
+    ) -> HFBackend:
+        """The registry's constructor convention (``settings`` is ``config.hf``)."""
+        return cls(settings, cache=cache, fallback_parser=fallback_parser)
 
     def __getstate__(self) -> dict:
         # Pickled backends (process pools, Ray) reload their models lazily where they land.
@@ -318,7 +344,7 @@ class HFBackend:
             return AnswerResult(value, reasoning if chain_of_thought else "", raw=reasoning)
         value = prompts.parse_answer(reasoning, question) if reasoning else None
         if value is None:
-            letters = [prompts.letter(i) for i in range(len(question.choices))]
+            letters = list(CHOICE_LETTERS[: len(question.choices)])
             groups = [gen.token_ids([ch]) for ch in letters]
             prefix = f"{text} {reasoning}\nAnswer:" if reasoning else f"{text} Answer:"
             probs, n_prompt = gen.next_token_probs([prefix], [images], groups)
@@ -346,9 +372,5 @@ class HFBackend:
                     pass
             if attempt == 0:
                 text = gen.format(f"{prompt}\n\nYour reply:\n{reply}\n\n{prompts.render('json_retry')}")
-        self.fallbacks["parser"] = self.fallbacks.get("parser", 0) + 1
-        if self._fallback_parser is None:
-            from fasteqa.perception.lexical import LexicalParser
-
-            self._fallback_parser = LexicalParser(room_vocabulary=vocab)
-        return replace(self._fallback_parser.parse(question, choices), source="fallback")
+        self.fallbacks["parser"] += 1
+        return self._fallback.parse(question, choices)

@@ -17,12 +17,16 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY
 from fasteqa.types import ParsedQuestion, Target
+
+if TYPE_CHECKING:
+    from fasteqa.perception.config import PerceptionConfig
 
 _TOKEN = re.compile(r"[a-z0-9]+")
 
@@ -206,14 +210,28 @@ def numbers_in(text: str) -> list[int]:
     return out
 
 
-def yes_no(text: str) -> bool | None:
-    """True for a yes-like answer, False for a no-like one, None otherwise."""
+# What makes a text a yes or a no. Answer choices and open answers: their first word.
+_YES_WORDS = ("yes", "yeah", "yep", "true", "correct")
+_NO_WORDS = ("no", "nope", "false", "not", "none", "nothing")
+# Model replies ("Yes.", "**No**", "Stop: yes"): the word yes or no itself, after punctuation.
+_REPLY_YES_NO = re.compile(r"^\W*(yes|no)\b", re.IGNORECASE)
+
+
+def yes_no(text: str, reply: bool = False) -> bool | None:
+    """True for a yes-like answer, False for a no-like one, None otherwise.
+
+    ``reply=False`` (answer choices, open answers): the first word is yes-like (yes, yeah, yep,
+    true, correct) or no-like (no, nope, false, not, none, nothing). ``reply=True`` (a model's
+    reply): the text starts with the word "yes" or "no" after punctuation, any case."""
+    if reply:
+        m = _REPLY_YES_NO.match(text.strip())
+        return None if m is None else m.group(1).lower() == "yes"
     tokens = tokenize(text)
     if not tokens:
         return None
-    if tokens[0] in ("yes", "yeah", "yep", "true", "correct"):
+    if tokens[0] in _YES_WORDS:
         return True
-    if tokens[0] in ("no", "nope", "false", "not", "none", "nothing"):
+    if tokens[0] in _NO_WORDS:
         return False
     return None
 
@@ -229,6 +247,21 @@ class LexicalParser:
     def __init__(self, room_vocabulary: Sequence[str] = DEFAULT_ROOM_VOCABULARY, max_targets: int = 5):
         self.lexicon = Lexicon(room_vocabulary)
         self.max_targets = max_targets
+
+    @classmethod
+    def from_config(
+        cls, config: PerceptionConfig, *, settings: Any = None, cache=None, fallback_parser=None
+    ) -> LexicalParser:
+        """The registry's constructor convention (the ``lexical`` backend has no settings)."""
+        return cls(config.room_vocabulary)
+
+    def for_role(self, role: str) -> object:
+        """Parses itself; judges with the lexical judge over the same lexicon."""
+        if role == "judge":
+            from fasteqa.perception.lexical_judge import LexicalJudge
+
+            return LexicalJudge(self.lexicon)
+        return self
 
     def parse(self, question: str, choices: Sequence[str] | None = None) -> ParsedQuestion:
         tokens = tokenize(question)
@@ -394,3 +427,18 @@ def classify_question(question: str, choices: Sequence[str] | None = None, n_tar
     if real and all(tokenize(c)[:1] and tokenize(c)[0] in _PLACE_WORDS for c in real):
         return "location"  # "I can't find my magazine." with choices "On the sofa", "In the hall"
     return "other"
+
+
+class ParserFallback:
+    """What a model parser answers when it cannot read its model's reply: the lexical parse
+    (``parser``, else a lexical parser over ``room_vocabulary``, made when first needed), marked
+    ``source="fallback"``."""
+
+    def __init__(self, parser: Any = None, room_vocabulary: Sequence[str] = DEFAULT_ROOM_VOCABULARY):
+        self.parser = parser
+        self.room_vocabulary = tuple(room_vocabulary)
+
+    def parse(self, question: str, choices: Sequence[str] | None = None) -> ParsedQuestion:
+        if self.parser is None:
+            self.parser = LexicalParser(self.room_vocabulary)
+        return replace(self.parser.parse(question, choices), source="fallback")

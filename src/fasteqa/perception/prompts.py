@@ -21,7 +21,17 @@ from functools import cache
 from importlib import resources
 
 from fasteqa.errors import ConfigError
-from fasteqa.types import QUESTION_TYPES, MemoryItem, ParsedQuestion, Question, Target
+from fasteqa.perception.lexical import yes_no
+from fasteqa.types import (
+    CHOICE_LETTERS,
+    QUESTION_TYPES,
+    MemoryItem,
+    ParsedQuestion,
+    Question,
+    Target,
+    choice_letter,
+    format_choices,
+)
 
 _FIELD = re.compile(r"\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _PACKAGE = "fasteqa.prompts"
@@ -69,22 +79,17 @@ def prompt_hashes() -> dict[str, str]:
 # ----------------------------------------------------------------------------- prompt fields
 
 
-def letter(index: int) -> str:
-    """Choice letter of the 0-based index (A, B, ...)."""
-    return chr(ord("A") + index)
-
-
 def choices_text(choices: Sequence[str] | None) -> str:
     """Choices as "A. text; B. text" or "none (open question)"."""
     if not choices:
         return "none (open question: answer with a short phrase)"
-    return "; ".join(f"{letter(i)}. {c}" for i, c in enumerate(choices))
+    return format_choices(choices, sep="; ")
 
 
 def answer_format(question: Question) -> str:
     """What the final "Answer:" line must hold."""
     if question.choices:
-        letters = ", ".join(letter(i) for i in range(len(question.choices)))
+        letters = ", ".join(CHOICE_LETTERS[: len(question.choices)])
         return f"the letter of one answer choice ({letters})"
     return "a short phrase that answers the question"
 
@@ -237,16 +242,10 @@ def final_value(text: str, key: str) -> str | None:
     return found[-1].strip("*_` ") if found else None
 
 
-def parse_yes_no(text: str) -> bool | None:
-    """True / False for a reply that starts with yes / no (after punctuation); None otherwise."""
-    m = re.match(r"^\W*(yes|no)\b", text.strip(), re.IGNORECASE)
-    return None if m is None else m.group(1).lower() == "yes"
-
-
 def parse_stop(text: str) -> bool | None:
     """The decision of a ``stop`` reply ("Stop: yes" / "Stop: no"); None when there is none."""
     value = final_value(text, "stop")
-    return None if value is None else parse_yes_no(value)
+    return None if value is None else yes_no(value, reply=True)
 
 
 def parse_choice(value: str, choices: Sequence[str]) -> str | None:
@@ -254,11 +253,11 @@ def parse_choice(value: str, choices: Sequence[str]) -> str | None:
     v = value.strip()
     for i, c in enumerate(choices):
         if _norm(c) and _norm(c) == _norm(v.rstrip(".")):
-            return letter(i)
+            return choice_letter(i)
     # A capital letter may be followed by the choice text ("B sofa"); a lower-case one only by
     # punctuation, so that the article in "a lamp" is not read as choice A.
     m = re.match(r"^\(?([A-Z])\s*(?:[).:]|$|\s)", v) or re.match(r"^\(?([a-z])\s*(?:[).:]|$)", v)
-    if m and 0 <= ord(m.group(1).upper()) - ord("A") < len(choices):
+    if m and m.group(1).upper() in CHOICE_LETTERS[: len(choices)]:
         return m.group(1).upper()
     return None
 

@@ -29,6 +29,7 @@ Optional perception noise (missed objects, confused labels) is applied to every 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.ndimage import gaussian_filter
@@ -39,7 +40,7 @@ from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection
 from fasteqa.perception.config import NoiseConfig, SemanticConfig
 from fasteqa.perception.lexical import LexicalParser
 from fasteqa.perception.semantic_reasoner import SemanticReasoner
-from fasteqa.perception.semantic_scene import SceneState, ViewFacts, norm, saturate
+from fasteqa.perception.semantic_scene import SceneBinding, SceneState, ViewFacts, norm, saturate
 from fasteqa.types import (
     AnswerResult,
     MemoryItem,
@@ -51,6 +52,9 @@ from fasteqa.types import (
     StopDecision,
     Target,
 )
+
+if TYPE_CHECKING:
+    from fasteqa.perception.config import PerceptionConfig
 
 
 class SemanticBackend:
@@ -66,18 +70,31 @@ class SemanticBackend:
         self.noise_config = noise or NoiseConfig()
         self.room_vocabulary = tuple(room_vocabulary)
         self.parser = LexicalParser(self.room_vocabulary)
-        self.reasoner = SemanticReasoner(self)
-        self._scene: SceneState | None = None
+        self._binding = SceneBinding(self.parser, self.noise_config)
+        self.reasoner = SemanticReasoner(self.config, self._binding)
+
+    @classmethod
+    def from_config(
+        cls, config: PerceptionConfig, *, settings: SemanticConfig, cache=None, fallback_parser=None
+    ) -> SemanticBackend:
+        """The registry's constructor convention (no model calls: no cache, no fallback)."""
+        return cls(settings, config.noise, config.room_vocabulary)
+
+    def for_role(self, role: str) -> object:
+        """The parser is the lexical parser; the judge the lexical judge over the same lexicon."""
+        if role == "parser":
+            return self.parser
+        if role == "judge":
+            return self.parser.for_role("judge")
+        return self
 
     # ------------------------------------------------------------------------- SceneAware
     def bind_scene(self, metadata: SceneMetadata) -> None:
-        self._scene = SceneState(metadata, self.parser, self.noise_config)
+        self._binding.bind(metadata)
 
     @property
     def scene(self) -> SceneState:
-        if self._scene is None:
-            raise ConfigError("the semantic backend was used before bind_scene(metadata)")
-        return self._scene
+        return self._binding.scene
 
     # ------------------------------------------------------------------------- parser
     def parse(self, question: str, choices: Sequence[str] | None = None) -> ParsedQuestion:

@@ -18,13 +18,12 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from fasteqa.perception import vocabulary as V
+from fasteqa.perception.config import SemanticConfig
 from fasteqa.perception.lexical import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
-from fasteqa.perception.prompts import letter
 from fasteqa.perception.semantic_options import answer_options
-from fasteqa.perception.semantic_scene import Evidence, Sighting, Verdict
+from fasteqa.perception.semantic_scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
 from fasteqa.types import (
     AnswerResult,
     MemoryItem,
@@ -34,10 +33,8 @@ from fasteqa.types import (
     RoomInfo,
     StopDecision,
     Target,
+    choice_letter,
 )
-
-if TYPE_CHECKING:
-    from fasteqa.perception.semantic import SemanticBackend
 
 _NEAR = re.compile(r"\b(next to|near|beside|by|close to|around|on|under|above|below|behind|in front of|at)\b")
 # Things that lie under or around everything: never the answer to "what is next to X".
@@ -46,10 +43,16 @@ _NONCOMMITTAL = ("none", "nothing", "neither", "unknown", "not sure", "no")
 
 
 class SemanticReasoner:
-    """``Reasoner`` over memory views; the backend provides the bound scene and the config."""
+    """``Reasoner`` over memory views of the scene ``binding`` is bound to."""
 
-    def __init__(self, backend: SemanticBackend):
-        self.backend = backend
+    def __init__(self, config: SemanticConfig, binding: SceneBinding):
+        self.config = config
+        self.parser = binding.parser
+        self._binding = binding
+
+    @property
+    def scene(self) -> SceneState:
+        return self._binding.scene
 
     # ------------------------------------------------------------------------- protocol
     def should_stop(
@@ -74,7 +77,7 @@ class SemanticReasoner:
         ev, verdict = self._reason(question, parsed, [m.observation for m in memory])
         if question.choices:
             index = self._pick(question.choices, verdict.scores)
-            answer = letter(index)
+            answer = choice_letter(index)
             final = f"{answer}) {question.choices[index]}"
         else:
             answer = final = verdict.phrase or "unknown"
@@ -84,14 +87,14 @@ class SemanticReasoner:
 
     # ------------------------------------------------------------------------- reasoning
     def _reason(self, question: Question, parsed: ParsedQuestion, observations: Sequence[Observation]):
-        scene = self.backend.scene
-        cfg = self.backend.config
+        scene = self.scene
+        cfg = self.config
         ev = Evidence(scene, observations, cfg.min_object_fraction, cfg.min_room_fraction)
         real = [(i, c) for i, c in enumerate(question.choices or ()) if not is_placeholder_choice(c)]
-        offered = self.backend.parser.option_targets(question.question, question.choices)
+        offered = self.parser.option_targets(question.question, question.choices)
         options = {i: t for i, t in enumerate(offered) if t is not None}
         if options:  # "Which lamp is on?": each offered object is looked at
-            lex = self.backend.parser.lexicon
+            lex = self.parser.lexicon
             return ev, answer_options(lex, ev, parsed, question.question, real, options)
         qtype = self._effective_type(parsed.question_type, real)
         handler = getattr(self, f"_{qtype}", self._other)
@@ -104,7 +107,7 @@ class SemanticReasoner:
         """Count and existence questions stop only after several distinct views were checked: of
         the target's room when it has one (then "not there" is an answer too); a house-wide count
         never stops early (any unexplored room may hold more)."""
-        need = self.backend.config.min_distinct_views
+        need = self.config.min_distinct_views
         checked = ev.views_of_room(target.room) if target.room else len(ev.views)
         if qtype == "count":  # a room checked from several views: what was seen is the count, 0 too
             verdict.confident = target.room is not None and checked >= need
@@ -124,7 +127,7 @@ class SemanticReasoner:
         """The parsed type, corrected by the form of the choices (all colours, all numbers)."""
         if not real or qtype == "comparison":
             return qtype
-        lex = self.backend.parser.lexicon
+        lex = self.parser.lexicon
         if all(lex.colors(c) and not lex.canonical_object(c) for _, c in real):
             return "attribute"
         if qtype in ("other", "identification", "existence") and all(numbers_in(c) for _, c in real):
@@ -148,7 +151,7 @@ class SemanticReasoner:
 
     def _reasoning(self, ev: Evidence, parsed: ParsedQuestion, verdict: Verdict) -> str:
         relevant: list[Sighting] = []
-        lex = self.backend.parser.lexicon
+        lex = self.parser.lexicon
         for t in parsed.targets:
             if lex.canonical_object(t.name) is None and lex.room_type(t.name) is not None:  # a room
                 found = [s for s in ev.sightings.values() if ev.scene.room_matches(t.name, s.info.room_id)]
@@ -179,15 +182,15 @@ class SemanticReasoner:
             return 0.0
         words = " ".join(tokenize(choice))
         name = " ".join(tokenize(room.name))
-        mentioned = [m for m in self.backend.parser.lexicon.mentions(words.split()) if m.kind == "room"]
+        mentioned = [m for m in self.parser.lexicon.mentions(words.split()) if m.kind == "room"]
         if any(m.phrase == name for m in mentioned):  # "guest bathroom" is not "bathroom"
             return 2.0
         if not mentioned and re.search(rf"\b{re.escape(name)}\b", words):  # outside the vocabulary
             return 2.0
-        return 1.0 if any(self.backend.scene.room_matches(m.phrase, room.id) for m in mentioned) else 0.0
+        return 1.0 if any(self.scene.room_matches(m.phrase, room.id) for m in mentioned) else 0.0
 
     def _names_category(self, choice: str, sighting: Sighting) -> bool:
-        lex = self.backend.parser.lexicon
+        lex = self.parser.lexicon
         name = lex.object_mention(choice)
         return name is not None and lex.category_matches(name.singular, sighting.category)
 
@@ -204,8 +207,8 @@ class SemanticReasoner:
         weight: dict[int, float] = {}
         for s in seen:
             weight[s.info.room_id] = weight.get(s.info.room_id, 0.0) + s.best_fraction
-        room = self.backend.scene.rooms.get(max(weight, key=lambda r: (weight[r], -r)))
-        near = ev.near(seen[:1], self.backend.config.near_distance_m)
+        room = self.scene.rooms.get(max(weight, key=lambda r: (weight[r], -r)))
+        near = ev.near(seen[:1], self.config.near_distance_m)
         scores = {}
         for i, c in real:
             bonus = 0.5 if any(self._names_category(c, s) for s in near) else 0.0
@@ -241,13 +244,13 @@ class SemanticReasoner:
         return Verdict(scores, state, True, [f"The {parsed.targets[0].text} is {state}."])
 
     def _attribute(self, ev: Evidence, parsed: ParsedQuestion, text: str, real) -> Verdict:
-        lex = self.backend.parser.lexicon
+        lex = self.parser.lexicon
         target = parsed.targets[0]
         color = None
         if lex.canonical_object(target.name) in ("floor", "wall") and target.room:
             for rid in ev.rooms_seen:
-                if self.backend.scene.room_matches(target.room, rid):
-                    room = self.backend.scene.rooms[rid]
+                if self.scene.room_matches(target.room, rid):
+                    room = self.scene.rooms[rid]
                     color = (
                         room.floor_color if lex.canonical_object(target.name) == "floor" else room.wall_color
                     )
@@ -275,8 +278,8 @@ class SemanticReasoner:
         return Verdict(scores or None, str(n), n > 0, [note])
 
     def _identification(self, ev: Evidence, parsed: ParsedQuestion, text: str, real) -> Verdict:
-        lex = self.backend.parser.lexicon
-        scene = self.backend.scene
+        lex = self.parser.lexicon
+        scene = self.scene
         objects = [t for t in parsed.targets if lex.canonical_object(t.name)]
         rooms = [t.name for t in parsed.targets if not lex.canonical_object(t.name) and lex.room_type(t.name)]
         candidates: list[Sighting] = []
@@ -284,7 +287,7 @@ class SemanticReasoner:
         rooms_mode = False
         if objects and (_NEAR.search(" ".join(tokenize(text))) or not rooms):
             anchors = [s for t in objects for s in ev.of(t)]
-            near = ev.near(anchors, self.backend.config.near_distance_m) if anchors else []
+            near = ev.near(anchors, self.config.near_distance_m) if anchors else []
             for s in near:  # the nearest object in the same room answers "what is next to X"
                 if (
                     any(scene.matches(t.name, s.info.id) for t in objects)
@@ -353,7 +356,7 @@ class SemanticReasoner:
         seen = [s for t in parsed.targets for s in ev.of(t)]
         if not seen:
             return Verdict()
-        near = ev.near(seen[:1], self.backend.config.near_distance_m)
+        near = ev.near(seen[:1], self.config.near_distance_m)
         scores = {}
         for i, c in real:
             scores[i] = self._room_score(c, seen[0].room) + sum(

@@ -1,5 +1,6 @@
-"""What the semantic backend knows: the bound scene's tables (with perception noise and category
-and room matching), what one view shows (``ViewFacts``) and what a set of views shows
+"""What the semantic backend knows: the scene it is bound to (``SceneBinding``, shared by the
+backend and its reasoner), the bound scene's tables (``SceneState``, with perception noise and
+category and room matching), what one view shows (``ViewFacts``) and what a set of views shows
 (``Evidence``: the objects seen with enough pixels, the rooms seen, the distinct views).
 """
 
@@ -122,6 +123,25 @@ class SceneState:
     def target_of(self, text: str) -> Target:
         """A target text ("bed in the master bedroom") back to a Target; rooms stay rooms."""
         return _target_of(self.parser, text)
+
+
+class SceneBinding:
+    """The scene the semantic backend is bound to; the backend and its reasoner share one."""
+
+    def __init__(self, parser: LexicalParser, noise: NoiseConfig):
+        self.parser = parser
+        self.noise = noise
+        self._scene: SceneState | None = None
+
+    def bind(self, metadata: SceneMetadata) -> None:
+        self._scene = SceneState(metadata, self.parser, self.noise)
+
+    @property
+    def scene(self) -> SceneState:
+        """The bound scene's state; ConfigError before ``bind``."""
+        if self._scene is None:
+            raise ConfigError("the semantic backend was used before bind_scene(metadata)")
+        return self._scene
 
 
 @lru_cache(maxsize=1024)

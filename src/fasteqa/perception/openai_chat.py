@@ -1,0 +1,267 @@
+"""Chat completions for the ``openai`` backend: its settings (``OpenAIConfig``), what is kept of a
+reply (``ChatReply``) and the transport (``ChatClient``: the client, the response cache, usage, the
+fallbacks after a 400). The roles built on it are in ``openai_api``; the contract at the boundary
+is documented there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import re
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from fasteqa.config import check_choice, check_positive, check_range
+from fasteqa.errors import BackendNotInstalled, ConfigError, ModelResponseError
+from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Usage
+from fasteqa.perception.cache import ResponseCache
+from fasteqa.perception.images import data_url, image_hash, resize_max_side
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class OpenAIConfig:
+    """An OpenAI-compatible chat-completions endpoint and how to call it."""
+
+    model: str = "gpt-4o"
+    """Model name as the server knows it (``gpt-4o``, a vLLM ``--served-model-name``, ...)."""
+    base_url: str | None = None
+    """Server URL ending in ``/v1``; None = the OpenAI API."""
+    api_key_env: str = "OPENAI_API_KEY"
+    """Name of the environment variable holding the API key (the key itself is never stored).
+    When it is unset and ``base_url`` is given, a placeholder key is sent (local servers)."""
+    timeout_s: float = 60.0
+    """Per-request timeout of the client, seconds."""
+    max_retries: int = 3
+    """Retries of the client on 408/409/429/5xx and connection errors (with its back-off)."""
+    temperature: float = 0.0
+    """Sampling temperature (0 = greedy, for reproducible runs)."""
+    seed: int | None = 0
+    """Sampling seed sent to the server; None sends none."""
+    max_tokens: int = 512
+    """Completion token limit of the reasoning roles (stop, answer, judge, parser)."""
+    max_image_side_px: int = 512
+    """Images are downscaled so that their longer side is at most this many pixels."""
+    image_format: str = "jpeg"
+    """Encoding of the base64 data URLs: ``jpeg`` or ``png``."""
+    image_detail: str = "auto"
+    """OpenAI image ``detail`` hint: ``auto``, ``low`` or ``high`` (other servers ignore it)."""
+    json_mode: bool = True
+    """Ask for ``response_format={"type": "json_object"}`` where a JSON reply is expected."""
+    logprobs: bool = True
+    """Ask for logprobs in the p("yes") role."""
+    top_logprobs: int = 10
+    """Alternatives per token requested with logprobs (OpenAI allows at most 20)."""
+    room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
+    """Room types the parser may name as relevant rooms R."""
+    judge_prompt_file: str | None = None
+    """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
+    ``{prediction}``); None = the packaged ``judge`` prompt."""
+
+    def __post_init__(self) -> None:
+        if not self.model:
+            raise ConfigError("openai.model must be a non-empty model name")
+        if not self.api_key_env or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.api_key_env):
+            raise ConfigError(
+                f"openai.api_key_env must name an environment variable, got {self.api_key_env!r}"
+            )
+        if self.base_url is not None and not re.match(r"^https?://", self.base_url):
+            raise ConfigError(f"openai.base_url must start with http:// or https://, got {self.base_url!r}")
+        check_positive("openai.timeout_s", self.timeout_s)
+        if not isinstance(self.max_retries, int) or self.max_retries < 0:
+            raise ConfigError(f"openai.max_retries must be an int >= 0, got {self.max_retries!r}")
+        check_range("openai.temperature", self.temperature, 0.0, 2.0)
+        check_positive("openai.max_tokens", self.max_tokens)
+        check_positive("openai.max_image_side_px", self.max_image_side_px)
+        check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
+        check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
+        check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
+        if not self.room_vocabulary:
+            raise ConfigError("openai.room_vocabulary must not be empty")
+
+
+@dataclass(frozen=True)
+class ChatReply:
+    """What is kept of one completion (also what the cache stores).
+
+    top_logprobs: per generated token (first few), the (token, logprob) alternatives; None when
+    the server returned no logprobs."""
+
+    text: str
+    refusal: str | None = None
+    top_logprobs: tuple[tuple[tuple[str, float], ...], ...] | None = None
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+
+
+class ChatClient:
+    """Chat completions against one endpoint: the client (made when first needed), the response
+    cache, usage accounting, and the 400 fallbacks for JSON mode and logprobs."""
+
+    def __init__(self, config: OpenAIConfig, cache: ResponseCache | None = None):
+        self.config = config
+        self.cache = cache
+        self.usage = Usage()
+        self.fallbacks: Counter = Counter()  # "parser", "json_mode", "logprobs", "unread_stop", ...
+        self._client = None
+        self._secret: str | None = None
+        self._json_ok = config.json_mode
+        self._logprobs_ok = config.logprobs
+
+    # ------------------------------------------------------------------ transport
+
+    def _get_client(self):
+        if self._client is None:
+            try:
+                import openai
+            except ImportError as e:
+                raise BackendNotInstalled("openai", extra="openai") from e
+            key = os.environ.get(self.config.api_key_env, "")
+            if not key:
+                if self.config.base_url is None:
+                    raise ConfigError(f"environment variable {self.config.api_key_env} holds no API key")
+                key = "no-key"
+            self._secret = key
+            self._client = openai.OpenAI(
+                api_key=key,
+                base_url=self.config.base_url,
+                timeout=self.config.timeout_s,
+                max_retries=self.config.max_retries,
+            )
+        return self._client
+
+    def _scrub(self, text: str) -> str:
+        return text.replace(self._secret, "***") if self._secret else text
+
+    def _content(self, prompt: str, images: Sequence[np.ndarray]) -> tuple[object, list[str]]:
+        """The user message content (plain text, or text + image parts) and the image hashes."""
+        if not images:
+            return prompt, []
+        parts: list[dict] = [{"type": "text", "text": prompt}]
+        hashes = []
+        for rgb in images:
+            small = resize_max_side(rgb, self.config.max_image_side_px)
+            hashes.append(image_hash(small))
+            url = data_url(small, self.config.image_format)
+            parts.append({"type": "image_url", "image_url": {"url": url, "detail": self.config.image_detail}})
+        return parts, hashes
+
+    def chat(
+        self,
+        role: str,
+        messages: list[dict],
+        image_hashes: Sequence[str] = (),
+        json_mode: bool = False,
+        logprobs: bool = False,
+        max_tokens: int | None = None,
+    ) -> ChatReply:
+        """One chat completion (or its cached copy), accounted under ``role``."""
+        c = self.config
+        params: dict[str, object] = {"temperature": c.temperature, "max_tokens": max_tokens or c.max_tokens}
+        if c.seed is not None:
+            params["seed"] = c.seed
+        if json_mode and self._json_ok:
+            params["response_format"] = {"type": "json_object"}
+        if logprobs and self._logprobs_ok:
+            params.update(logprobs=True, top_logprobs=c.top_logprobs)
+        key = None
+        if self.cache is not None:
+            text_only = json.dumps([_strip_images(m) for m in messages], sort_keys=True, ensure_ascii=False)
+            cache_params = dict(params, max_image_side_px=c.max_image_side_px, detail=c.image_detail)
+            key = self.cache.key(role, c.model, text_only, image_hashes, cache_params)
+            hit = self.cache.get(key)
+            if hit is not None:
+                self.usage.add(role, cached=True)
+                log.debug("openai %s: cache hit", role)
+                return _reply_from_json(hit)
+        reply = self._request(role, messages, params)
+        self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
+        log.debug("openai %s: %d+%d tokens", role, reply.prompt_tokens, reply.completion_tokens)
+        if key is not None:
+            self.cache.put(key, _reply_to_json(reply), role=role, model=c.model)
+        return reply
+
+    def _request(self, role: str, messages: list[dict], params: dict) -> ChatReply:
+        import openai
+
+        client = self._get_client()
+        try:
+            try:
+                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
+            except openai.BadRequestError as e:
+                if not self._drop_optional(params, str(e)):
+                    raise
+                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
+        except openai.OpenAIError as e:
+            msg = self._scrub(f"{role} request to {self.config.model!r} failed: {type(e).__name__}: {e}")
+            raise ModelResponseError(msg) from e
+        if not getattr(resp, "choices", None):
+            raise ModelResponseError(f"{role}: the server returned no choices")
+        choice = resp.choices[0]
+        msg = choice.message
+        top = None
+        lp = getattr(choice, "logprobs", None)
+        if lp is not None and getattr(lp, "content", None):
+            top = tuple(
+                tuple((a.token, float(a.logprob)) for a in (t.top_logprobs or [t])) for t in lp.content[:4]
+            )
+        usage = getattr(resp, "usage", None)
+        return ChatReply(
+            text=msg.content or "",
+            refusal=getattr(msg, "refusal", None),
+            top_logprobs=top,
+            prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
+            completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
+        )
+
+    def _drop_optional(self, params: dict, message: str) -> bool:
+        """After a 400: turn off what the error names (JSON mode, logprobs; both if it names
+        neither). True when something was dropped and the request is worth sending again."""
+        msg = message.lower()
+        names_json, names_lp = ("response_format" in msg or "json" in msg), "logprob" in msg
+        dropped = False
+        if "response_format" in params and (names_json or not names_lp):
+            del params["response_format"]
+            self._json_ok, dropped = False, True
+            self.fallbacks["json_mode"] += 1
+        if "logprobs" in params and (names_lp or not names_json):
+            del params["logprobs"], params["top_logprobs"]
+            self._logprobs_ok, dropped = False, True
+            self.fallbacks["logprobs"] += 1
+        return dropped
+
+    def __getstate__(self) -> dict:
+        # Pickled backends (process pools, Ray) travel without the client and the key; the
+        # worker reads the key from its own environment when it first calls the server.
+        state = dict(self.__dict__)
+        state.update(_client=None, _secret=None)
+        return state
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _strip_images(message: dict) -> dict:
+    """A message with image parts replaced by a marker (image hashes key the cache instead)."""
+    content = message.get("content")
+    if isinstance(content, list):
+        content = [p if p.get("type") != "image_url" else {"type": "image_url"} for p in content]
+    return {"role": message.get("role"), "content": content}
+
+
+def _reply_to_json(reply: ChatReply) -> dict:
+    return dataclasses.asdict(reply)
+
+
+def _reply_from_json(d: dict) -> ChatReply:
+    top = d.get("top_logprobs")
+    if top is not None:
+        top = tuple(tuple((str(a[0]), float(a[1])) for a in t) for t in top)
+    return ChatReply(**{**d, "top_logprobs": top})

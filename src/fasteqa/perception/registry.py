@@ -1,0 +1,129 @@
+"""The perception backend family: which backends exist, which roles each serves, its settings.
+
+A backend is registered by the ``"module:Class"`` of its class (imported only when it is built),
+the roles it can serve and, optionally, the ``"module:Class"`` of its settings dataclass.
+``PerceptionConfig`` checks every ``perception.<role>`` against this registry and
+``factory.build_perception`` builds the backends from it, so adding a backend is its module plus
+one ``register_backend`` call (from a ``$FASTEQA_PLUGINS`` module for a backend defined outside
+the package).
+
+Constructor convention: ``build_perception`` builds one object per backend name with
+
+    cls.from_config(config: PerceptionConfig, *, settings, cache, fallback_parser)
+
+- ``settings``: the backend's settings object (an instance of ``BackendSpec.config``; the
+  ``PerceptionConfig`` field of the backend's name holds it when there is one, e.g.
+  ``perception.openai``, else the settings class's defaults), or None when the spec has no
+  settings class;
+- ``cache``: a ``ResponseCache`` under ``perception.cache_dir/<name>`` for a spec with
+  ``cached=True`` when ``perception.cache_dir`` is set, else None;
+- ``fallback_parser``: the lexical parser over ``perception.room_vocabulary``, for model parsers
+  that cannot read a reply.
+
+and returns the backend object. Every backend takes its room vocabulary from
+``config.room_vocabulary`` (the model backends' settings carry the same vocabulary:
+``PerceptionConfig`` keeps them in step).
+
+A backend object serves each of its roles itself unless it has ``for_role(role)``, which returns
+the object that serves ``role`` (the semantic backend hands out its lexical parser and a lexical
+judge, whose ``score`` differs from target relevance's ``score``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+from fasteqa.errors import ConfigError
+from fasteqa.perception.base import ROLES
+from fasteqa.registry import Registry
+
+
+@dataclass(frozen=True)
+class BackendSpec:
+    name: str
+    target: str
+    """``"module:Class"`` of the backend (see the module docstring for how it is built)."""
+    roles: tuple[str, ...]
+    """The roles it can serve (a subset of ``base.ROLES``)."""
+    config: str | None = None
+    """``"module:Class"`` of its settings dataclass, or None when it has no settings."""
+    help: str = ""
+    cached: bool = False
+    """Whether it gets a response cache under ``perception.cache_dir/<name>`` (model backends)."""
+
+
+BACKENDS: Registry[BackendSpec] = Registry("perception backend")
+
+
+def register_backend(
+    name: str,
+    target: str,
+    roles: tuple[str, ...],
+    config: str | None = None,
+    help: str = "",
+    cached: bool = False,
+    replace: bool = False,
+) -> BackendSpec:
+    """Add a perception backend; ConfigError for roles outside ``base.ROLES``."""
+    roles = tuple(roles)
+    unknown = [r for r in roles if r not in ROLES]
+    if unknown or not roles:
+        raise ConfigError(
+            f"perception backend {name!r}: unknown roles {unknown or roles!r}; valid: {', '.join(ROLES)}"
+        )
+    if config is not None and ":" not in config:
+        raise ConfigError(f"perception backend {name!r}: config must be 'module:Class', got {config!r}")
+    return BACKENDS.register(BackendSpec(name, target, roles, config, help, cached), replace=replace)
+
+
+def backends_for_role(role: str) -> tuple[str, ...]:
+    """Names of the backends that can serve ``role``, in registration order."""
+    return tuple(s.name for s in BACKENDS if role in s.roles)
+
+
+def settings_class(name: str) -> type | None:
+    """The settings class of backend ``name``; None when it has none or when the module that
+    defines it is not part of this installation."""
+    spec = BACKENDS.get(name)
+    if spec.config is None:
+        return None
+    module, _, attr = spec.config.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr)
+    except ModuleNotFoundError as e:
+        if e.name == module:  # the backend module itself is absent from this installation
+            return None
+        raise
+
+
+register_backend(
+    "semantic",
+    "fasteqa.perception.semantic:SemanticBackend",
+    ROLES,
+    "fasteqa.perception.config:SemanticConfig",
+    "ground truth from the simulator's label images (no model)",
+)
+register_backend(
+    "lexical",
+    "fasteqa.perception.lexical:LexicalParser",
+    ("parser", "judge"),
+    None,
+    "vocabulary look-up parser and judge (no model)",
+)
+register_backend(
+    "openai",
+    "fasteqa.perception.openai_api:OpenAIBackend",
+    ("parser", "room_classifier", "question_relevance", "reasoner", "judge"),
+    "fasteqa.perception.openai_api:OpenAIConfig",
+    "any OpenAI-compatible chat-completions server (extra: openai)",
+    cached=True,
+)
+register_backend(
+    "hf",
+    "fasteqa.perception.hf:HFBackend",
+    ("parser", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner"),
+    "fasteqa.perception.hf:HFConfig",
+    "local Hugging Face models (extra: hf)",
+    cached=True,
+)
