@@ -33,7 +33,8 @@ from fasteqa.errors import ConfigError, ModelResponseError
 from fasteqa.perception import prompts
 from fasteqa.perception.base import RoomDetection
 from fasteqa.perception.cache import ResponseCache
-from fasteqa.perception.lexical import ParserFallback, yes_no
+from fasteqa.perception.lexical import ParserFallback
+from fasteqa.perception.lexicon import yes_no
 from fasteqa.perception.openai_chat import ChatClient, ChatReply, OpenAIConfig
 from fasteqa.types import AnswerResult, MemoryItem, Observation, ParsedQuestion, Question, StopDecision
 

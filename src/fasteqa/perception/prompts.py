@@ -21,7 +21,7 @@ from functools import cache
 from importlib import resources
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception.lexical import yes_no
+from fasteqa.perception.lexicon import yes_no
 from fasteqa.types import (
     CHOICE_LETTERS,
     QUESTION_TYPES,

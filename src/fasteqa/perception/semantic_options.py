@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from fasteqa.perception.lexical import Lexicon, states_in, tokenize
+from fasteqa.perception.lexicon import Lexicon, states_in, tokenize
 from fasteqa.perception.semantic_scene import Evidence, Sighting, Verdict, norm
 from fasteqa.types import ObjectInfo, ParsedQuestion, Target
 

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.config import SemanticConfig
-from fasteqa.perception.lexical import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
+from fasteqa.perception.lexicon import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
 from fasteqa.perception.semantic_options import answer_options
 from fasteqa.perception.semantic_scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
 from fasteqa.types import (
