@@ -362,3 +362,19 @@ def test_dtype_option(models):
     s = b.score(obs(), ["sofa"])
     assert b._model("dual", "clip_model").model.dtype == torch.bfloat16
     assert s.shape == (1,) and 0.0 <= s[0] <= 1.0
+
+
+@pytest.mark.parametrize("encoder", ["clip", "siglip"])
+def test_backend_passes_the_conformance_checker(models, encoder):
+    from fasteqa.perception.check import check_perception
+
+    b = make(models, clip_model=models[encoder])
+    vocabulary = ("kitchen", "bedroom", "living room")  # fewer yes/no questions per view
+    assert check_perception(b, vocabulary=vocabulary) == (
+        "parser",
+        "room_classifier",
+        "target_relevance",
+        "question_relevance",
+        "room_heatmap",
+        "reasoner",
+    )

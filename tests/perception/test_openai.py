@@ -389,3 +389,17 @@ def test_api_key_never_leaks(server, tmp_path, caplog):
     assert "***" in errors[0]
     assert SECRET.encode() not in pickle.dumps(b)  # pickled for worker processes: no key inside
     assert pickle.loads(pickle.dumps(b)).p_yes(obs(8), "q?") == pytest.approx(0.7)
+
+
+def test_backend_passes_the_conformance_checker(server):
+    from fasteqa.perception.check import check_perception
+
+    # One reply every role can read: parser JSON, rooms, stop and answer lines, a rating.
+    content = (
+        '{"targets": [{"name": "sofa", "room": "living room"}], "rooms": ["living room"], '
+        '"question_type": "location"}\nStop: yes\nAnswer: A\nScore: 4'
+    )
+    server.default = lambda body: Reply(content, top_logprobs={"Yes": 0.7, "No": 0.3})
+    b = make(server)
+    assert check_perception(b) == ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
+    assert b.p_yes_source["logprobs"] > 0 and not b.fallbacks
