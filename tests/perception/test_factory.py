@@ -145,3 +145,19 @@ def test_hf_backend_needs_its_settings():
         build_perception(cfg)
     named = PerceptionConfig(target_relevance="hf", hf={"clip_model": "some/clip"})
     assert isinstance(named.hf, hf.HFConfig) and named.hf.clip_model == "some/clip"
+
+
+def test_model_settings_use_the_perception_room_vocabulary():
+    pytest.importorskip("fasteqa.perception.openai_api")
+    rooms = ("kitchen", "music room")
+    cfg = PerceptionConfig(room_vocabulary=rooms, openai={"model": "tiny", "room_vocabulary": ["attic"]})
+    assert cfg.openai.room_vocabulary == rooms
+    assert PerceptionConfig(room_vocabulary=rooms).openai.room_vocabulary == rooms
+    named = PerceptionConfig(room_vocabulary=rooms, hf={"clip_model": "some/clip"})
+    assert named.hf.room_vocabulary == rooms
+    from fasteqa.config import FastEQAConfig
+
+    again = FastEQAConfig().with_overrides({"perception.room_vocabulary": list(rooms)})
+    assert again.perception.openai.room_vocabulary == rooms
+    den = again.with_overrides({"perception.room_vocabulary": ["den"]})
+    assert den.perception.openai.room_vocabulary == ("den",)

@@ -7,6 +7,9 @@ role in the config. Backends never import the simulator.
 
 Scores are probabilities in [0, 1]: model-specific raw values (CLIP cosines, logits) are
 normalised inside the backend so that the memory score λ·clip + (1-λ)·p_yes mixes like with like.
+
+Backends are registered in ``registry.BACKENDS`` (which also documents how they are constructed)
+and ``check.check_perception`` checks one against these protocols.
 """
 
 from __future__ import annotations
