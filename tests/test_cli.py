@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from fasteqa import rundir
 from fasteqa.cli import build_parser, main, parse_overrides, resolve_config
 from fasteqa.errors import ConfigError
-from fasteqa.runner import rundir
 
 CHEAP = [
     "--set",
@@ -100,7 +100,7 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, monkeypatch, 
 
 
 def test_keyboard_interrupt_exits_130(monkeypatch, capsys):
-    from fasteqa.runner import commands
+    from fasteqa.cli import commands
 
     def interrupted(args):
         raise KeyboardInterrupt
@@ -295,3 +295,34 @@ def test_bench_mapping_writes_json_and_maps(tmp_path, capsys):
     assert "frames 4" in capsys.readouterr().out
     result = json.loads(out.read_text())
     assert len(result["integrate_ms"]) == 4 and (tmp_path / "m.npz").exists()
+
+
+def test_log_level_and_run_log(tmp_path, capsys, monkeypatch):
+    import logging
+
+    from fasteqa.cli import commands
+
+    argv = ["run", "--scene", "procedural:2", "--question", "Where is the sofa?"]
+    argv += ["--choices", "kitchen|bedroom", "--quiet", *CHEAP]
+    handlers = list(logging.getLogger("fasteqa").handlers)
+    assert main([*argv, "--out", str(tmp_path / "quiet")]) == 0
+    assert "fasteqa." not in capsys.readouterr().err  # default level: warning
+    text = (tmp_path / "quiet" / "run.log").read_text()
+    assert "INFO fasteqa.cli.logs: fasteqa " in text and "fasteqa run --scene procedural:2" in text
+    assert "run [1/1] question: " in text and "answer: " in text  # logged even with --quiet
+    assert "DEBUG" not in text
+
+    resolve = commands.resolve_config
+
+    def resolve_and_log(args):
+        logging.getLogger("fasteqa.perception.openai_api").debug("openai reasoner: 12+3 tokens")
+        return resolve(args)
+
+    monkeypatch.setattr(commands, "resolve_config", resolve_and_log)
+    assert main(["--log-level", "debug", *argv, "--out", str(tmp_path / "debug")]) == 0
+    err = capsys.readouterr().err
+    assert "debug fasteqa.perception.openai_api: openai reasoner: 12+3 tokens" in err
+    assert "info fasteqa.progress: run [1/1] question: " in err
+    text = (tmp_path / "debug" / "run.log").read_text()
+    assert "DEBUG fasteqa.progress" not in text and "INFO fasteqa.progress: run [1/1]" in text
+    assert logging.getLogger("fasteqa").handlers == handlers  # main() leaves logging as it found it

@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fasteqa import rundir
 from fasteqa.errors import ConfigError, DataFormatError
 from fasteqa.evaluate import EvalOptions, parse_shard, run_evaluation
 from fasteqa.perception.base import Usage
 from fasteqa.progress import Progress
-from fasteqa.runner import rundir
+from fasteqa.report import EPISODE_REPORT, RUN_REPORT
 from fasteqa.types import (
     AnswerResult,
     EpisodeResult,
@@ -277,7 +278,8 @@ def stable_summary(summary: dict) -> dict:
 
 def test_run_directory_rows_and_summary(tmp_path):
     qs = make_questions(5, with_boom=True, open_every=5)
-    out = run_evaluation("bench.jsonl", tmp_path / "run", CHEAP, EvalOptions(components=FAKE), questions=qs)
+    opts = EvalOptions(components=FAKE, episode_report=EPISODE_REPORT, run_report=RUN_REPORT)
+    out = run_evaluation("bench.jsonl", tmp_path / "run", CHEAP, opts, questions=qs)
     run = tmp_path / "run"
     for name in ("config.json", "results.jsonl", "summary.json", "report.html"):
         assert (run / name).exists(), name
@@ -344,6 +346,27 @@ def test_run_directory_rows_and_summary(tmp_path):
         "memory/t0_s0000.jpg",
     ):
         assert (ep / name).exists(), name
+
+
+def test_reports_are_drawn_only_by_the_drawers_the_caller_names(tmp_path):
+    qs = make_questions(2)
+    plain = run_evaluation("b", tmp_path / "plain", CHEAP, EvalOptions(components=FAKE), questions=qs)
+    ep = tmp_path / "plain" / "episodes" / "q000"
+    assert (ep / "episode.json").exists() and (ep / "maps.npz").exists() and (ep / "views").is_dir()
+    assert not (ep / "episode.html").exists() and not (ep / "topdown").exists()
+    assert not (tmp_path / "plain" / "report.html").exists() and plain.summary["n_episodes"] == 2
+    assert (tmp_path / "plain" / "summary.json").exists()
+
+    drawn = EvalOptions(components=FAKE, episode_report=EPISODE_REPORT, run_report=RUN_REPORT)
+    run_evaluation("b", tmp_path / "drawn", CHEAP, drawn, questions=qs)
+    assert (tmp_path / "drawn" / "report.html").exists()
+    assert (tmp_path / "drawn" / "episodes" / "q000" / "episode.html").exists()
+    # report=False keeps report.html out even with a drawer named (benchmarks/agent_acceptance.py).
+    quiet = dataclasses.replace(drawn, report=False, record=False)
+    run_evaluation("b", tmp_path / "data", CHEAP, quiet, questions=qs)
+    assert not (tmp_path / "data" / "report.html").exists() and not (tmp_path / "data" / "episodes").exists()
+    with pytest.raises(ConfigError, match="run_report must be 'module:function'"):
+        EvalOptions(run_report="fasteqa.report.run")
 
 
 def test_rerun_skips_finished_and_refuses_other_config(tmp_path):
@@ -468,10 +491,12 @@ class _Stream:
 _KILL_SCRIPT = """
 import sys
 from fasteqa.evaluate import EvalOptions, run_evaluation
+from fasteqa.report import EPISODE_REPORT
 from test_evaluate import make_questions, FAKE, CHEAP
 qs = make_questions(int(sys.argv[2]), open_every=4)
 run_evaluation("bench", sys.argv[1], CHEAP,
-               EvalOptions(components=FAKE, trials=2, record=sys.argv[3] == "1"), questions=qs)
+               EvalOptions(components=FAKE, trials=2, record=sys.argv[3] == "1",
+                           episode_report=EPISODE_REPORT), questions=qs)
 """
 
 

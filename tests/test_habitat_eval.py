@@ -19,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
+from fasteqa import rundir
 from fasteqa.bench import load_benchmark
 from fasteqa.cli import main
 from fasteqa.config import FastEQAConfig
 from fasteqa.errors import ConfigError
 from fasteqa.evaluate import EvalOptions, run_config, run_evaluation
-from fasteqa.runner import rundir
 from fasteqa.runner.simulators import SimulatorChoice, resolve_simulator
 from fasteqa.sim.habitat_frames import habitat_start_to_pose
 

@@ -2,7 +2,8 @@
 
 ``run_evaluation`` loads a benchmark, works out which (question, trial) episodes are still missing
 from the run directory, runs them (in this process, a spawn pool, or on Ray), appends one row per
-finished episode to results.jsonl, and writes summary.json and report.html at the end. The same
+finished episode to results.jsonl, and writes summary.json (and the run report, when one is
+asked for through ``EvalOptions.run_report``) at the end. The same
 call on the same directory resumes: finished episodes are skipped, a torn last line is dropped,
 and a different configuration (or simulator) is refused unless ``force``.
 
@@ -13,22 +14,23 @@ episode per question.
 
 Worker-side code (building the simulator, perception and agent, running one episode and turning
 its ``EpisodeResult`` into a row) lives in ``fasteqa.runner.episode``; this module only plans and
-collects.
+collects. Neither imports the reports: the caller names the functions that draw them
+(``EvalOptions.episode_report`` and ``run_report``; the command line passes ``fasteqa.report``'s).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fasteqa import __version__
+from fasteqa import __version__, rundir
 from fasteqa.config import FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
-from fasteqa.runner import rundir
+from fasteqa.registry import load_target
 from fasteqa.runner.episode import (
     DEFAULT_COMPONENTS,
     EpisodeTask,
@@ -67,9 +69,15 @@ class EvalOptions:
     """Start over when the directory holds a run with another configuration (old results kept
     as results.<time>.jsonl)."""
     record: bool = True
-    """Record each episode (maps, views, memory images, step log) and draw its report."""
+    """Record each episode (maps, views, memory images, step log) in episodes/."""
+    episode_report: str | None = None
+    """"module:function" (a ``fasteqa.rundir.recorder.EpisodeDrawer``) that draws each recorded
+    episode's report, called in the worker with the episode folder (None: no episode report)."""
+    run_report: str | None = None
+    """"module:function" (a ``RunReportWriter``) that writes the run report at the end, after
+    summary.json (None: no run report)."""
     report: bool = True
-    """Write report.html at the end."""
+    """Write the run report named by ``run_report`` at the end (False: skip it)."""
     components: str = DEFAULT_COMPONENTS
     """"module:function" returning the ``Components`` that build simulator, perception and agent
     in a worker (another simulator backend, or a test double)."""
@@ -87,8 +95,10 @@ class EvalOptions:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ConfigError(f"workers must be an integer >= 1, got {self.workers!r}")
         check_choice("executor", self.executor, EXECUTORS)
-        if ":" not in self.components:
-            raise ConfigError(f"components must be 'module:function', got {self.components!r}")
+        for name in ("components", "episode_report", "run_report"):
+            value = getattr(self, name)
+            if value is not None and ":" not in value:
+                raise ConfigError(f"{name} must be 'module:function', got {value!r}")
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -233,6 +243,7 @@ def run_evaluation(
             components=opts.components,
             judge_cache=str(out / JUDGE_CACHE),
             simulator=sim,
+            episode_report=opts.episode_report,
         )
         for t in range(opts.trials)
         for q in selected
@@ -268,7 +279,8 @@ def run_evaluation(
             if isinstance(executor, SerialExecutor):
                 release_cached()
 
-    rows, summary = finalize(out, write_report=opts.report)
+    writer = load_target(opts.run_report) if opts.report and opts.run_report else None
+    rows, summary = finalize(out, write_report=writer)
     return EvalOutcome(out, rows, summary, len(tasks), len(done), time.perf_counter() - t0)
 
 
@@ -294,14 +306,19 @@ def summarize_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return summarize(list(rows), benchmark_kind(rows))
 
 
-def finalize(out_dir: str | Path, write_report: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """(Re)write summary.json and, with ``write_report``, report.html from results.jsonl."""
+RunReportWriter = Callable[..., object]
+"""Writes a run's report: ``f(out_dir, rows=rows, summary=summary)``
+(``fasteqa.report.run.write_run_report``)."""
+
+
+def finalize(
+    out_dir: str | Path, write_report: RunReportWriter | None = None
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """(Re)write summary.json from results.jsonl and, with ``write_report``, the run report."""
     out = Path(out_dir)
     rows = load_rows(out)
     summary = summarize_rows(rows)
     rundir.write_json_atomic(out / rundir.SUMMARY_JSON, summary)
-    if write_report:
-        from fasteqa.report.run import write_run_report
-
-        write_run_report(out, rows=rows, summary=summary)
+    if write_report is not None:
+        write_report(out, rows=rows, summary=summary)
     return rows, summary

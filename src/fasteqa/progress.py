@@ -1,16 +1,21 @@
 """Progress on stderr: episodes done, success so far, ETA, and the step of the running episodes.
 
 On a terminal one status line is redrawn in place; elsewhere (CI logs, pipes) one line is printed
-per finished episode and step updates are left out. ``quiet`` prints nothing at all.
+per finished episode and step updates are left out. ``quiet`` prints nothing at all. Finished
+episodes and messages are also logged (logger ``fasteqa.progress``, level info), quiet or not, so
+a run's run.log has them.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 import threading
 import time
 from collections.abc import Mapping
 from typing import TextIO
+
+log = logging.getLogger(__name__)
 
 
 def format_duration(seconds: float | None) -> str:
@@ -81,26 +86,22 @@ class Progress:
             elif correct is not None:
                 self.scored += 1
                 self.correct += int(bool(correct))
+            verdict = None if correct is None else bool(correct)
+            mark = "error" if error else {True: "correct", False: "wrong", None: "done"}[verdict]
+            extra = f"  {detail}" if detail else ""
+            line = f"{self.label} [{self.done}/{self.total}] {episode}: {mark}{extra}"
+            log.info("%s", line)
             if self.quiet:
                 return
             if not self.interactive:
-                mark = (
-                    "error"
-                    if error
-                    else {True: "correct", False: "wrong", None: "done"}[
-                        None if correct is None else bool(correct)
-                    ]
-                )
-                extra = f"  {detail}" if detail else ""
-                self.stream.write(
-                    f"{self.label} [{self.done}/{self.total}] {episode}: {mark}{extra}  ({self._stats()})\n"
-                )
+                self.stream.write(f"{line}  ({self._stats()})\n")
                 self.stream.flush()
             else:
                 self._draw(force=True)
 
     def message(self, text: str) -> None:
         """A line of its own (the status line is redrawn below it)."""
+        log.info("%s", text.rstrip("\n"))
         with self._lock:
             if self.quiet:
                 return

@@ -42,6 +42,9 @@ ROOM_TYPES = (
     "garage",
 )
 
+# The stages a step's wall time is split into (StepRecord.timings_s, results rows, summary, reports).
+STAGES = ("render", "mapping", "planning", "perception", "reasoning")
+
 # Multiple-choice options are lettered A, B, C, ... in order (prompts, answers, reports).
 CHOICE_LETTERS = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fasteqa import rundir
 from fasteqa.bench.metrics import summarize
-from fasteqa.report.recorder import EpisodeRecorder
-from fasteqa.runner import rundir
+from fasteqa.report.episode import draw_episode
+from fasteqa.rundir.recorder import EpisodeRecorder
 from fasteqa.types import (
     AnswerResult,
     EpisodeResult,
@@ -128,7 +129,7 @@ def record_episode(folder: Path, question: Question, n_steps: int = 4, answer: s
         "error": None,
         "episode_dir": f"episodes/{folder.name}",
     }
-    rec.finish(row)
+    rec.finish(row, draw=draw_episode)
     return row
 
 

@@ -9,9 +9,9 @@ import numpy as np
 from PIL import Image
 from report_fixtures import EVIL, Marker, record_episode
 
-from fasteqa.report.recorder import MAPS_NPZ, map_layers, marker_dict, unpack
 from fasteqa.report.topdown import DOORWAY, EXPLORED, OCCUPIED, POSE, UNKNOWN, TopDownScene, draw_topdown
 from fasteqa.report.topdown import Marker as MapMarker
+from fasteqa.rundir.recorder import MAPS_NPZ, map_layers, marker_dict, unpack
 from fasteqa.types import Question
 
 

@@ -1,5 +1,6 @@
 """The episode report: per-step top-down maps, views, memory per target, stop and answer reasoning,
-and an animation, drawn from a folder written by ``EpisodeRecorder`` (DESIGN §4.4, issue 7).
+and an animation, drawn from a folder written by ``fasteqa.rundir.recorder.EpisodeRecorder``
+(DESIGN §4.4, issue 7).
 
 ``draw_episode(folder)`` is idempotent: ``fasteqa report`` calls it again to rebuild a report.
 Every piece of text that came from a model or a benchmark file is HTML-escaped.
@@ -17,10 +18,10 @@ import numpy as np
 from PIL import Image
 
 from fasteqa.report import html as H
-from fasteqa.report.recorder import EPISODE_JSON, MAPS_NPZ, unpack
 from fasteqa.report.topdown import Marker, TopDownScene, draw_topdown, legend_items
+from fasteqa.rundir.layout import EPISODE_HTML, EPISODE_JSON, MAPS_NPZ
+from fasteqa.rundir.recorder import unpack
 
-EPISODE_HTML = "episode.html"
 ANIMATION_GIF = "animation.gif"
 
 

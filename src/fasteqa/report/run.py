@@ -13,10 +13,10 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
+from fasteqa import rundir
 from fasteqa.perception.base import ROLES
 from fasteqa.report import html as H
-from fasteqa.runner import rundir
-from fasteqa.runner.episode import STAGES
+from fasteqa.types import STAGES
 
 
 def _load_json(path: Path) -> dict[str, Any]:
@@ -166,8 +166,8 @@ def _episode_table(out: Path, rows: Sequence[Mapping[str, Any]]) -> str:
         qid = escape(str(r.get("question_id")))
         link = qid
         thumb = ""
-        if ep and (out / ep / "episode.html").exists():
-            link = f"<a href='{escape(ep)}/episode.html'>{qid}</a>"
+        if ep and (out / ep / rundir.EPISODE_HTML).exists():
+            link = f"<a href='{escape(ep)}/{rundir.EPISODE_HTML}'>{qid}</a>"
             maps = (
                 sorted((out / ep / "topdown").glob("step_*.png")) if (out / ep / "topdown").exists() else []
             )

@@ -25,10 +25,9 @@ from typing import Any
 
 from fasteqa.errors import ConfigError, SceneError
 from fasteqa.runner.simulators import SimulatorChoice, missing_start, place_agent
-from fasteqa.types import EpisodeResult, Question
+from fasteqa.types import STAGES, EpisodeResult, Question
 
 DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
-STAGES = ("render", "mapping", "planning", "perception", "reasoning")
 
 
 @dataclass(frozen=True)
@@ -73,6 +72,8 @@ class EpisodeTask:
     """JSONL cache of open-answer judgments (``fasteqa.bench.judge.JudgeCache``), None: no cache."""
     simulator: SimulatorChoice = SimulatorChoice()
     """Which simulator loads the question's scene (procedural houses or habitat-sim on HM3D)."""
+    episode_report: str | None = None
+    """"module:function" drawing the recorded episode's report (None: no report)."""
 
     @property
     def label(self) -> str:
@@ -172,7 +173,7 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
         agent = comp.build_agent(config, perception)
         observers: list[Any] = []
         if task.episode_dir is not None:
-            from fasteqa.report.recorder import EpisodeRecorder
+            from fasteqa.rundir.recorder import EpisodeRecorder
 
             recorder = EpisodeRecorder(Path(task.episode_dir), sim.metadata, question)
             observers.append(recorder)
@@ -193,7 +194,7 @@ def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | 
         return row
     if recorder is not None:
         try:
-            recorder.finish(row)  # drawing happens here, after the episode
+            recorder.finish(row, draw=task.episode_report)  # drawing happens here, after the episode
         except Exception as e:  # noqa: BLE001 - a broken report must not lose the result
             row["report_error"] = f"{type(e).__name__}: {e}"
     return row

@@ -1,18 +1,25 @@
 """Command-line arguments -> configuration: presets, --config, flags and --set overrides.
 
-Shared by the ``fasteqa`` argument parser (cli.py) and the command handlers (commands.py).
+Used by the command handlers (``fasteqa.cli.commands``, ``fasteqa.cli.tools``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from fasteqa.errors import ConfigError
+
+
+def echo(text: str = "") -> None:
+    """A line of results on stdout (flushed: progress and logs share the terminal on stderr)."""
+    sys.stdout.write(text + "\n")
+    sys.stdout.flush()
 
 
 def parse_value(text: str) -> Any:
@@ -70,11 +77,12 @@ def resolve_config(args: argparse.Namespace) -> Any:
 
 def perception_overrides(backend: str) -> dict[str, str]:
     """``perception.<role>`` = backend for every role ``backend`` can serve."""
+    from fasteqa.cli.choices import perception_backends
     from fasteqa.config import check_choice
-    from fasteqa.perception.config import BACKEND_ROLES
 
-    check_choice("perception backend", backend, tuple(BACKEND_ROLES))
-    return {f"perception.{role}": backend for role in BACKEND_ROLES[backend]}
+    backends = perception_backends()
+    check_choice("perception backend", backend, tuple(backends))
+    return {f"perception.{role}": backend for role in backends[backend]}
 
 
 def progress_for(args: argparse.Namespace, total: int, label: str, **kw: Any):

@@ -1,4 +1,4 @@
-"""The run directory (DESIGN §4.4): config.json, results.jsonl, summary.json, report.html, episodes/.
+"""Reading and writing a run directory's files (names in ``fasteqa.rundir.layout``).
 
 ``results.jsonl`` is the only record of finished episodes. It is appended one line per episode and
 flushed to disk (``os.fsync``) before the next one is written, so a run killed at any moment loses
@@ -20,12 +20,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from fasteqa.errors import ConfigError, DataFormatError
-
-CONFIG_JSON = "config.json"
-RESULTS_JSONL = "results.jsonl"
-SUMMARY_JSON = "summary.json"
-REPORT_HTML = "report.html"
-EPISODES_DIR = "episodes"
+from fasteqa.rundir.layout import CONFIG_JSON, EPISODES_DIR, RESULTS_JSONL
 
 # config.json keys that must match for a rerun to resume the same run.
 IDENTITY_KEYS = ("benchmark", "config", "simulator")
@@ -160,15 +155,6 @@ def dedupe(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
             seen.add(k)
             out.append(dict(r))
     return out
-
-
-_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-
-
-def episode_dir_name(question_id: str, trial: int) -> str:
-    """A file-system-safe folder name under episodes/ (trial 0 keeps the bare question id)."""
-    name = _UNSAFE.sub("_", str(question_id)).strip("._") or "question"
-    return name if trial == 0 else f"{name}.t{trial}"
 
 
 def git_sha(start: Path | None = None) -> str | None:

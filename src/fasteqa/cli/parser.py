@@ -1,18 +1,27 @@
-"""The ``fasteqa`` command line (DESIGN §4.2). ``fasteqa COMMAND --help`` shows examples.
+"""The argument parser of ``fasteqa``: every subcommand, its options and its examples.
 
-Errors the user can fix are printed as one line, ``fasteqa: error: <message>``, with exit code 2;
-Ctrl-C exits with 130. Progress goes to stderr (``--quiet`` silences it); results go to stdout.
+Choices and help that name a family's members (policies, presets, simulators, perception backends,
+benchmark kinds) come from ``fasteqa.cli.choices``, looked up only when needed.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
 from typing import Any, NoReturn
 
-from fasteqa.errors import FastEQAError
-from fasteqa.runner.options import parse_overrides, resolve_config  # noqa: F401  (part of the CLI's API)
+from fasteqa.cli.choices import (
+    LazyText,
+    Names,
+    benchmark_specs,
+    compact_names,
+    perception_backends,
+    policy_names,
+    preset_names,
+    simulator_kinds,
+)
+
+LOG_LEVELS = ("debug", "info", "warning", "error")
 
 EXAMPLES = {
     "demo": """examples:
@@ -52,11 +61,18 @@ Rerunning the same command resumes: finished episodes are skipped.""",
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (``fasteqa: error: ...``) and examples in --help."""
+    """argparse with one-line errors (``fasteqa: error: ...``), examples in --help and help texts
+    computed when shown (``LazyText``)."""
 
     def error(self, message: str) -> NoReturn:
         sys.stderr.write(f"fasteqa: error: {message} (see: {self.prog} --help)\n")
         raise SystemExit(2)
+
+    def format_help(self) -> str:
+        for action in self._actions:
+            if isinstance(action.help, LazyText):
+                action.help = str(action.help)
+        return super().format_help()
 
 
 def _sub(subs: Any, name: str, help_text: str, key: str | None = None) -> argparse.ArgumentParser:
@@ -69,26 +85,40 @@ def _sub(subs: Any, name: str, help_text: str, key: str | None = None) -> argpar
     )
 
 
+def _choice(group: Any, flag: str, names: Names, **kw: Any) -> argparse.Action:
+    """An option whose choices are looked up lazily; --help still lists them."""
+    action = group.add_argument(flag, choices=names, metavar=flag.lstrip("-").upper(), **kw)
+    action.metavar = None  # a metavar keeps argparse from listing the choices while building
+    return action
+
+
+def _preset_help() -> str:
+    return f"named preset: {compact_names(preset_names())} (default: fast-eqa)"
+
+
+def _perception_help() -> str:
+    return (
+        "serve every role this backend can serve with it "
+        f"({', '.join(perception_backends())}; the others keep their backend)"
+    )
+
+
+def _parser_backends_help() -> str:
+    names = [b for b, roles in perception_backends().items() if "parser" in roles]
+    names.sort(key=lambda b: b != "lexical")  # the default first
+    return f"parser backend: {', '.join(names)} (default: lexical)"
+
+
 def _config_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("configuration (preset, then --config, then the flags, then --set)")
-    g.add_argument(
-        "--preset",
-        default="fast-eqa",
-        help="named preset: fast-eqa, fbe, random, blind, "
-        "no-doorways, no-clip, no-vlm, no-cot, k1..k6 (default: fast-eqa)",
-    )
+    g.add_argument("--preset", default="fast-eqa", help=LazyText(_preset_help))
     g.add_argument(
         "--config",
         metavar="FILE.json",
         help="config overrides as nested JSON (a run's config.json works too)",
     )
-    g.add_argument("--policy", choices=("fast-eqa", "fbe", "random", "blind"), help="exploration policy")
-    g.add_argument(
-        "--perception",
-        metavar="BACKEND",
-        help="serve every role this backend can serve with it "
-        "(semantic, openai, hf; the others keep their backend)",
-    )
+    _choice(g, "--policy", Names(policy_names), help="exploration policy")
+    g.add_argument("--perception", metavar="BACKEND", help=LazyText(_perception_help))
     g.add_argument("--seed", type=int, help="agent seed")
     g.add_argument(
         "--set",
@@ -102,9 +132,10 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 
 def _sim_args(p: argparse.ArgumentParser, default_help: str) -> None:
     g = p.add_argument_group("simulator")
-    g.add_argument(
+    _choice(
+        g,
         "--sim",
-        choices=("procedural", "habitat"),
+        Names(simulator_kinds),
         help=f"procedural houses or habitat-sim on HM3D (default: {default_help})",
     )
     g.add_argument(
@@ -125,6 +156,7 @@ def _common(p: argparse.ArgumentParser, dry_run: bool = True) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``fasteqa`` parser with every subcommand."""
     from fasteqa import __version__
 
     parser = _Parser(
@@ -134,9 +166,22 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="run 'fasteqa COMMAND --help' for the options and examples of a command",
     )
     parser.add_argument("--version", action="version", version=f"fasteqa {__version__}")
+    parser.add_argument(
+        "--log-level",
+        choices=LOG_LEVELS,
+        default="warning",
+        metavar="LEVEL",
+        help="log messages from LEVEL up (debug, info, warning, error) on stderr; eval, run and "
+        "demo also log, from info up, to run.log in the run directory (default: warning)",
+    )
     subs = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     subs.required = True
+    for add in (_add_demo, _add_run, _add_parse, _add_bench, _add_eval, _add_report):
+        add(subs)
+    return parser
 
+
+def _add_demo(subs: Any) -> None:
     p = _sub(subs, "demo", "one procedural house, a handful of questions, FAST-EQA with the semantic backend")
     p.add_argument("--out", default="runs/demo", help="run directory (default: runs/demo)")
     p.add_argument("--seed", type=int, default=0, help="house seed (default: 0)")
@@ -145,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _common(p)
 
+
+def _add_run(subs: Any) -> None:
     p = _sub(subs, "run", "answer one question in one scene")
     p.add_argument(
         "--scene",
@@ -165,12 +212,12 @@ def build_parser() -> argparse.ArgumentParser:
     _config_args(p)
     _common(p)
 
+
+def _add_parse(subs: Any) -> None:
     p = _sub(subs, "parse", "show what the question parser extracts (targets, rooms, question type)")
     p.add_argument("text", nargs="?", help="a question")
     p.add_argument("--benchmark", metavar="SPEC", help="parse every question of a benchmark instead")
-    p.add_argument(
-        "--parser", default="lexical", help="parser backend: lexical, semantic, openai, hf (default: lexical)"
-    )
+    p.add_argument("--parser", default="lexical", help=LazyText(_parser_backends_help))
     p.add_argument("--json", action="store_true", help="one JSON line per question")
     p.add_argument(
         "--set",
@@ -181,6 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="perception config override, e.g. perception.openai.model=gpt-4o",
     )
 
+
+def _add_bench(subs: Any) -> None:
     bench = _sub(subs, "bench", "benchmark tools: generate, info, mapping")
     bsubs = bench.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", parser_class=_Parser)
     bsubs.required = True
@@ -193,10 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.jsonl", help="output file")
     _common(p)
     p = _sub(bsubs, "info", "size, categories and scenes of a benchmark", "bench info")
-    p.add_argument(
-        "spec",
-        help="benchmark spec: FILE.jsonl, hm-eqa:CSV, mt-hm3d:CSV, express:JSON, a-eqa:JSON, open-eqa:JSON",
-    )
+    p.add_argument("spec", help=LazyText(lambda: "benchmark spec: " + ", ".join(benchmark_specs())))
     p.add_argument("--json", action="store_true", help="print JSON")
     p = _sub(bsubs, "mapping", "mapping benchmark over recorded depth frames", "bench mapping")
     p.add_argument(
@@ -206,13 +252,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.json", help="output JSON (maps go to FILE.npz)")
     _common(p, dry_run=False)
 
+
+def _spec_list() -> str:
+    specs = benchmark_specs()
+    return ", ".join(specs[:-1]) + f" or {specs[-1]}" if len(specs) > 1 else "".join(specs)
+
+
+def _add_eval(subs: Any) -> None:
     p = _sub(subs, "eval", "evaluate on a benchmark into a resumable run directory")
-    p.add_argument(
-        "--benchmark",
-        required=True,
-        metavar="SPEC",
-        help="FILE.jsonl, hm-eqa:CSV, mt-hm3d:CSV, express:JSON, a-eqa:JSON or open-eqa:JSON",
-    )
+    p.add_argument("--benchmark", required=True, metavar="SPEC", help=LazyText(_spec_list))
     p.add_argument("--out", required=True, metavar="DIR", help="run directory")
     p.add_argument("--limit", type=int, help="only the first N questions")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default: 1)")
@@ -229,36 +277,9 @@ def build_parser() -> argparse.ArgumentParser:
     _config_args(p)
     _common(p)
 
+
+def _add_report(subs: Any) -> None:
     p = _sub(subs, "report", "(re)build summary.json and report.html of a run directory")
     p.add_argument("dir", help="run directory")
     p.add_argument("--episodes", action="store_true", help="also redraw every episode report")
     _common(p, dry_run=False)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``fasteqa``; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        from fasteqa.runner import commands
-
-        handler = getattr(commands, "cmd_" + args.command.replace("-", "_"))
-        return int(handler(args) or 0)
-    except FastEQAError as e:
-        sys.stderr.write(f"fasteqa: error: {_one_line(e)}\n")
-        return 2
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as e:
-        sys.stderr.write(f"fasteqa: error: {e.strerror or e}: {e.filename}\n")
-        return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("\nfasteqa: interrupted\n")
-        return 130
-
-
-def _one_line(e: BaseException) -> str:
-    return " ".join(str(e).split()) or type(e).__name__
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -1,5 +1,9 @@
 """Records an episode while it runs (an ``EpisodeObserver``) and writes its folder afterwards.
 
+This is the episode half of the run-directory format: what is recorded and how it is stored.
+Drawing the episode report from the folder is the caller's choice (``finish(row, draw=...)``;
+``fasteqa.report.episode.draw_episode`` is the one the command line uses).
+
 ``on_step`` is on the agent's hot path, so it only keeps cheap things: a small JPEG of the view,
 the 2D map layers packed to bits (``np.packbits``), the doorway and frontier markers and the step
 record. Everything is written, and every picture drawn, in ``finish`` after the episode:
@@ -8,8 +12,7 @@ record. Everything is written, and every picture drawn, in ``finish`` after the 
       episode.json      the step log, memory, answer, scene excerpt and the results row
       maps.npz          per step packed map layers: ``<layer>_<step>`` uint8 bits (see ``unpack``)
       views/step_NNNN.jpg, memory/t<T>_sNNNN.jpg, topdown/step_NNNN.png
-      animation.gif     top-down map and view per step
-      episode.html      the episode report (``fasteqa.report.episode``)
+      episode.html, topdown/, animation.gif   the report, when ``finish`` is given a drawer
 
 The folder is built under a temporary name and renamed at the end, so a run killed mid-write never
 leaves a half-written episode behind the rerun's.
@@ -23,18 +26,20 @@ import json
 import math
 import os
 import shutil
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from PIL import Image
 
-from fasteqa.runner.rundir import json_default
+from fasteqa.registry import load_target
+from fasteqa.rundir.files import json_default
+from fasteqa.rundir.layout import EPISODE_JSON, MAPS_NPZ
 from fasteqa.types import EpisodeResult, Observation, Question, SceneMetadata, StepRecord
 
-EPISODE_JSON = "episode.json"
-MAPS_NPZ = "maps.npz"
+EpisodeDrawer = Callable[[Path], object]
+"""Draws an episode's report into its folder (called with the folder, before it is renamed)."""
 
 # Attribute names tried, in order, on the mapping package's objects (duck typing keeps the recorder
 # independent of their exact layout).
@@ -223,8 +228,12 @@ class EpisodeRecorder:
         }
 
     # ------------------------------------------------------------------ after the episode
-    def finish(self, row: Mapping[str, Any] | None = None, draw: bool = True) -> Path:
-        """Write the episode folder (atomically replacing an older one); return its path."""
+    def finish(self, row: Mapping[str, Any] | None = None, draw: EpisodeDrawer | str | None = None) -> Path:
+        """Write the episode folder (atomically replacing an older one); return its path.
+
+        ``draw``: an ``EpisodeDrawer`` or its ``"module:function"`` name, called on the complete
+        folder before it takes its final name (None: the folder holds the recorded data only).
+        """
         final = self.episode_dir
         tmp = final.with_name(f".{final.name}.tmp-{os.getpid()}")
         if tmp.exists():
@@ -257,10 +266,9 @@ class EpisodeRecorder:
             "row": dict(row) if row is not None else None,
         }
         (tmp / EPISODE_JSON).write_text(json.dumps(doc, indent=1, default=json_default), encoding="utf-8")
-        if draw:
-            from fasteqa.report.episode import draw_episode
-
-            draw_episode(tmp)
+        if draw is not None:
+            drawer = load_target(draw) if isinstance(draw, str) else draw
+            drawer(tmp)
         if final.exists():
             shutil.rmtree(final)
         final.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,307 @@
+"""The handlers of the ``fasteqa`` commands that write a run directory: eval, run, demo, report
+(the argument parser is ``fasteqa.cli.parser``; parse and bench are in ``fasteqa.cli.tools``).
+
+Each ``cmd_<name>(args)`` returns an exit code and raises ``FastEQAError`` for bad input; heavy
+modules are imported inside the handler that needs them so that ``fasteqa --help`` stays fast.
+The runner draws no report by itself: these handlers pass ``fasteqa.report``'s drawers
+(``REPORTS``), and eval, run and demo log to the run directory's run.log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+from fasteqa import report, rundir
+from fasteqa.cli.logs import run_log
+from fasteqa.cli.options import echo, progress_for, resolve_config, timestamp
+from fasteqa.errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+# The drawers of the episode reports and report.html (``EvalOptions``'s report hooks).
+REPORTS = {"episode_report": report.EPISODE_REPORT, "run_report": report.RUN_REPORT}
+
+
+def _dump_config(config: Any) -> str:
+    return json.dumps(config.to_dict(), indent=2, default=str)
+
+
+# ----------------------------------------------------------------------------- eval / run / demo
+
+
+def _eval_options(args: argparse.Namespace, **kw: Any):
+    from fasteqa.evaluate import EvalOptions, parse_shard
+
+    return EvalOptions(
+        limit=getattr(args, "limit", None),
+        trials=getattr(args, "trials", 1),
+        shard=parse_shard(getattr(args, "shard", "0/1")),
+        workers=getattr(args, "workers", 1),
+        executor=getattr(args, "executor", "local"),
+        ray_address=getattr(args, "ray_address", None),
+        resume=getattr(args, "resume", False),
+        force=getattr(args, "force", False),
+        record=not getattr(args, "no_record", False),
+        **REPORTS,
+        **kw,
+    )
+
+
+def _print_summary(summary: dict[str, Any], out_dir: Path) -> None:
+    def pct(key: str) -> str:
+        v = summary.get(key)
+        return "-" if v is None else f"{v:.1f}"
+
+    echo(
+        f"episodes {summary.get('n_episodes')}  errors {summary.get('n_errors')}  "
+        f"success rate {pct('success_rate')}  LLM-Match {pct('llm_match')}  LLM score {pct('llm_score')}  "
+        f"E_path {pct('e_path')}"
+    )
+    t = summary.get("mean_step_time_s")
+    if t is not None:
+        echo(f"mean step time {t:.3f} s")
+    echo(f"report: {out_dir / rundir.REPORT_HTML}")
+    log.info("summary: %s", json.dumps(summary, default=str))
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    """The command as run.log records it."""
+    return " ".join(["fasteqa", *getattr(args, "argv", [])])
+
+
+def _simulator_line(sim: Any) -> str:
+    return f"simulator {sim.kind}" + (f" (HM3D folder {sim.hm3d_root})" if sim.hm3d_root else "")
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from fasteqa.bench import load_benchmark, parse_spec
+    from fasteqa.evaluate import plan_evaluation, run_evaluation
+    from fasteqa.runner.simulators import resolve_simulator
+
+    config = resolve_config(args)
+    options = _eval_options(args)
+    kind, _ = parse_spec(args.benchmark)
+    sim = resolve_simulator(kind, args.sim, args.hm3d_root, what=args.benchmark)
+    questions = load_benchmark(args.benchmark)
+    out = Path(args.out)
+    if args.dry_run:
+        plan = plan_evaluation(args.benchmark, out, config, options, questions=questions, simulator=sim)
+        echo(_dump_config(config))
+        echo(_simulator_line(sim))
+        echo(
+            f"benchmark {args.benchmark}: {len(questions)} questions, {plan.n_questions} selected, "
+            f"{plan.n_episodes} episodes ({plan.n_done} already in {out}, "
+            f"{plan.n_episodes - plan.n_done} to run)"
+        )
+        if plan.conflict:
+            echo(f"{out} holds a run with another configuration ({plan.conflict}): needs --force")
+        return 0
+    with run_log(out, _command_line(args)):
+        outcome = run_evaluation(
+            args.benchmark,
+            out,
+            config,
+            options,
+            progress=progress_for(args, 0, "eval"),
+            questions=questions,
+            simulator=sim,
+        )
+        _print_summary(outcome.summary, out)
+    return 0
+
+
+def _parse_start(text: str | None):
+    from fasteqa.types import Pose
+
+    if not text:
+        return None
+    try:
+        parts = [float(v) for v in text.split(",")]
+    except ValueError as e:
+        raise ConfigError(f"--start must be X,Y[,YAW] numbers, got {text!r}") from e
+    if len(parts) not in (2, 3) or not all(math.isfinite(v) for v in parts):
+        raise ConfigError(f"--start must be X,Y[,YAW] numbers, got {text!r}")
+    return Pose(parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+
+
+def _question(args: argparse.Namespace, sim: Any):
+    """The Question of ``fasteqa run``: --scene, --question, --choices, --answer, --start."""
+    from fasteqa.types import Question
+
+    choices = tuple(c.strip() for c in args.choices.split("|")) if args.choices else None
+    if choices is not None and (len(choices) < 2 or not all(choices)):
+        raise ConfigError(
+            f"--choices needs at least two non-empty options separated by '|', got {args.choices!r}"
+        )
+    answer = args.answer
+    if choices and answer is not None:
+        letter = answer.strip().upper()
+        if len(letter) != 1 or not 0 <= ord(letter) - 65 < len(choices):
+            raise ConfigError(
+                f"--answer must be one of the letters A..{chr(64 + len(choices))}, got {answer!r}"
+            )
+        answer = letter
+    return Question(
+        question_id="question",
+        scene_id=sim.scene_spec(args.scene.strip()),
+        question=args.question,
+        choices=choices,
+        answer=answer,
+        init_pose=_parse_start(args.start),
+        benchmark="procedural",
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from fasteqa.evaluate import EvalOptions, run_evaluation
+    from fasteqa.runner.simulators import resolve_simulator
+
+    config = resolve_config(args)
+    scene = args.scene.strip()
+    # habitat:SCENE, or a bare HM3D scene id with --sim habitat; everything else is procedural.
+    habitat_scene = scene.startswith("habitat:") or (args.sim == "habitat" and ":" not in scene)
+    sim = resolve_simulator(
+        "habitat" if habitat_scene else "procedural", args.sim, args.hm3d_root, what=f"scene {scene}"
+    )
+    question = _question(args, sim)
+    out = Path(args.out or f"runs/run-{timestamp()}")
+    if args.dry_run:
+        from fasteqa.runner.simulators import check_scenes
+
+        check_scenes(sim, [question])
+        echo(_dump_config(config))
+        echo(_simulator_line(sim))
+        echo(f"would answer {args.question!r} in {question.scene_id} into {out}")
+        return 0
+    spec = json.dumps(
+        {
+            "scene": question.scene_id,
+            "question": args.question,
+            "choices": question.choices,
+            "start": args.start,
+        }
+    )
+    with run_log(out, _command_line(args)):
+        outcome = run_evaluation(
+            f"question:{spec}",
+            out,
+            config,
+            EvalOptions(**REPORTS),
+            questions=[question],
+            progress=progress_for(args, 1, "run"),
+            simulator=sim,
+        )
+        _print_answer(question, outcome.rows[0], out)
+    return 0
+
+
+def _print_answer(question: Any, row: dict[str, Any], out: Path) -> None:
+    if row.get("error"):
+        raise ConfigError(f"the episode failed: {row['error']}")
+    echo(f"question: {question.question}")
+    if question.choices:
+        for i, c in enumerate(question.choices):
+            echo(f"  {chr(65 + i)}. {c}")
+    verdict = {True: "  (correct)", False: "  (wrong)"}.get(row.get("correct"), "")
+    echo(f"answer: {row['prediction']}{verdict}")
+    log.info("answer: %s%s, steps %s, stop: %s", row["prediction"], verdict, row["steps"], row["stop_reason"])
+    if row.get("reasoning"):
+        echo(f"reasoning: {row['reasoning']}")
+    echo(
+        f"steps {row['steps']}/{row['max_steps']}, path {row['path_length_m']:.1f} m, "
+        f"stop: {row['stop_reason']}"
+    )
+    report_path = out / str(row.get("episode_dir")) / rundir.EPISODE_HTML
+    echo(f"report: {report_path}" if row.get("episode_dir") else f"run: {out}")
+
+
+def demo_questions(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
+    """Up to ``n`` generated rows: one open question (when there is one) and one multiple-choice
+    question per category, then the rest in order."""
+    open_rows = [r for r in rows if r.get("choices") is None]
+    picked: list[dict[str, Any]] = open_rows[:1] if n > 1 else []
+    seen: set[str] = set()
+    for row in rows:
+        if row.get("choices") is not None and row["category"] not in seen and len(picked) < n:
+            seen.add(row["category"])
+            picked.append(row)
+    picked += [r for r in rows if r not in picked]
+    return picked[:n]
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from fasteqa.bench.generator import generate_benchmark, write_jsonl
+    from fasteqa.config import get_preset
+    from fasteqa.evaluate import EvalOptions, run_evaluation
+
+    if args.questions < 1:
+        raise ConfigError(f"--questions must be >= 1, got {args.questions}")
+    config = get_preset("fast-eqa").with_overrides({"seed": 0})
+    out = Path(args.out)
+    if args.dry_run:
+        echo(_dump_config(config))
+        echo(
+            f"would generate {args.questions} questions in house procedural:{args.seed} "
+            f"and run them into {out}"
+        )
+        return 0
+    with run_log(out, _command_line(args)):
+        prog = progress_for(args, 0, "demo")
+        prog.message(f"generating questions for house procedural:{args.seed} ...")
+        # The generator balances categories over the whole benchmark, so the questions of one house
+        # are drawn from a small benchmark of four houses and only this house's are kept.
+        scene = f"procedural:{args.seed}"
+        generated = generate_benchmark(
+            range(args.seed, args.seed + 4), per_house=max(20, 3 * args.questions), rng_seed=args.seed
+        )
+        rows = demo_questions([r for r in generated if r["scene_id"] == scene], args.questions)
+        bench = write_jsonl(rows, out / "benchmark.jsonl")
+        outcome = run_evaluation(str(bench), out, config, EvalOptions(**REPORTS), progress=prog)
+        _print_demo(outcome)
+    return 0
+
+
+def _print_demo(outcome: Any) -> None:
+    for row in outcome.rows:
+        echo(f"[{row['category']}] {row['question']}")
+        if row.get("choices"):
+            echo("    " + "  ".join(f"{chr(65 + i)}. {c}" for i, c in enumerate(row["choices"])))
+        verdict = {True: "correct", False: "wrong"}.get(row.get("correct"))
+        if verdict is None:
+            verdict = f"judge score {row.get('llm_score')}/5"
+        echo(
+            f"    answer {row.get('prediction')!r} (truth {row.get('answer')!r}): {verdict}"
+            + (f"  error: {row['error']}" if row.get("error") else "")
+        )
+    _print_summary(outcome.summary, outcome.out_dir)
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from fasteqa.evaluate import finalize
+    from fasteqa.report.run import write_run_report
+
+    out = Path(args.dir)
+    if not (out / rundir.RESULTS_JSONL).exists():
+        raise ConfigError(f"{out} is not a run directory (no {rundir.RESULTS_JSONL})")
+    if args.episodes:
+        from fasteqa.report.episode import draw_episode
+
+        folders = [
+            p for p in sorted((out / rundir.EPISODES_DIR).glob("*")) if (p / rundir.EPISODE_JSON).exists()
+        ]
+        prog = progress_for(args, len(folders), "report", unit="episodes", show_success=False)
+        for folder in folders:
+            draw_episode(folder)
+            prog.advance(folder.name)
+        prog.close()
+    _, summary = finalize(out, write_report=write_run_report)
+    _print_summary(summary, out)
+    return 0
