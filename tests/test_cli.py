@@ -326,3 +326,15 @@ def test_log_level_and_run_log(tmp_path, capsys, monkeypatch):
     text = (tmp_path / "debug" / "run.log").read_text()
     assert "DEBUG fasteqa.progress" not in text and "INFO fasteqa.progress: run [1/1]" in text
     assert logging.getLogger("fasteqa").handlers == handlers  # main() leaves logging as it found it
+
+
+def test_choices_come_from_the_family_functions(capsys):
+    from fasteqa.agent.registry import POLICIES, PRESETS
+    from fasteqa.cli.choices import compact_names
+
+    assert compact_names(["a", "k1", "k2", "k3", "b1", "b2"]) == "a, k1..k3, b1, b2"
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    text = capsys.readouterr().out
+    assert "{" + ",".join(POLICIES.names()) + "}" in text
+    assert compact_names(PRESETS.names()).endswith("k1..k6") and "k1..k6 (default:" in text

@@ -231,24 +231,7 @@ def run_evaluation(
         out, run_config(benchmark, config, sim), force=opts.force, must_exist=opts.resume
     )
     done = {rundir.row_key(r) for r in done_rows}
-    tasks = [
-        EpisodeTask(
-            question=q,
-            trial=t,
-            seed=trial_seed(config.seed, t),
-            config=config,
-            episode_dir=str(out / rundir.EPISODES_DIR / rundir.episode_dir_name(q.question_id, t))
-            if opts.record
-            else None,
-            components=opts.components,
-            judge_cache=str(out / JUDGE_CACHE),
-            simulator=sim,
-            episode_report=opts.episode_report,
-        )
-        for t in range(opts.trials)
-        for q in selected
-        if (q.question_id, t) not in done
-    ]
+    tasks = _episode_tasks(out, config, opts, sim, selected, done)
     prog = progress or Progress(len(tasks), quiet=True)
     prog.total = len(tasks)
     if len(tasks) < len(selected) * opts.trials:
@@ -282,6 +265,35 @@ def run_evaluation(
     writer = load_target(opts.run_report) if opts.report and opts.run_report else None
     rows, summary = finalize(out, write_report=writer)
     return EvalOutcome(out, rows, summary, len(tasks), len(done), time.perf_counter() - t0)
+
+
+def _episode_tasks(
+    out: Path,
+    config: FastEQAConfig,
+    opts: EvalOptions,
+    sim: SimulatorChoice,
+    selected: Sequence[Question],
+    done: set[tuple[str, int]],
+) -> list[EpisodeTask]:
+    """The (question, trial) episodes of ``selected`` not in ``done``, trial by trial."""
+    return [
+        EpisodeTask(
+            question=q,
+            trial=t,
+            seed=trial_seed(config.seed, t),
+            config=config,
+            episode_dir=str(out / rundir.EPISODES_DIR / rundir.episode_dir_name(q.question_id, t))
+            if opts.record
+            else None,
+            components=opts.components,
+            judge_cache=str(out / JUDGE_CACHE),
+            simulator=sim,
+            episode_report=opts.episode_report,
+        )
+        for t in range(opts.trials)
+        for q in selected
+        if (q.question_id, t) not in done
+    ]
 
 
 def load_rows(out_dir: str | Path) -> list[dict[str, Any]]:

@@ -97,10 +97,18 @@ def run_html(
         H.kv_table(head),
         "<h2>Summary</h2>",
         f"<div id='summary'>{H.kv_table(metrics)}</div>",
+        *_category_section(summary),
+        *_step_time_section(summary),
+        *_model_calls_section(summary),
+        f"<h2>Episodes ({len(rows)})</h2>",
+        _episode_table(out, rows),
     ]
+    return H.page("fasteqa run report", "\n".join(body))
 
+
+def _category_section(summary: Mapping[str, Any]) -> list[str]:
     cats = summary.get("by_category") or {}
-    body.append("<h2>Success per category</h2>")
+    body = ["<h2>Success per category</h2>"]
     if cats:
         cat_rows, bars = [], []
         for name, c in cats.items():
@@ -123,8 +131,11 @@ def run_html(
         )
     else:
         body.append("<p class='muted'>no categories</p>")
+    return body
 
-    body.append("<h2>Step time per step</h2>")
+
+def _step_time_section(summary: Mapping[str, Any]) -> list[str]:
+    body = ["<h2>Step time per step</h2>"]
     breakdown = summary.get("step_time_breakdown_s") or {}
     parts = [(k, float(breakdown[k])) for k in STAGES if breakdown.get(k) is not None]
     parts += [(k, float(v)) for k, v in sorted(breakdown.items()) if k not in STAGES and v is not None]
@@ -139,8 +150,11 @@ def run_html(
         else ""
     )
     body.append(H.stacked_bar_svg(parts, unit=unit, svg_id="step-time-chart"))
+    return body
 
-    body.append("<h2>Model calls and tokens</h2>")
+
+def _model_calls_section(summary: Mapping[str, Any]) -> list[str]:
+    body = ["<h2>Model calls and tokens</h2>"]
     calls = summary.get("model_calls") or {}
     tokens = summary.get("tokens")
     call_rows = [(k, v) for k, v in calls.items()]
@@ -153,10 +167,7 @@ def run_html(
         if call_rows
         else "<p class='muted'>no model calls recorded</p>"
     )
-
-    body.append(f"<h2>Episodes ({len(rows)})</h2>")
-    body.append(_episode_table(out, rows))
-    return H.page("fasteqa run report", "\n".join(body))
+    return body
 
 
 def _episode_table(out: Path, rows: Sequence[Mapping[str, Any]]) -> str:

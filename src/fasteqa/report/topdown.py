@@ -7,8 +7,9 @@ World frame z-up, metres; the image shows +x to the right and +y up. Map arrays 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
@@ -104,22 +105,7 @@ def draw_topdown(scene: TopDownScene, side_px: int = 480, max_px_per_m: float = 
 
     d = ImageDraw.Draw(img)
     small, tiny = _font(12), _font(10)
-    for _name, poly in scene.rooms:
-        if len(poly) >= 3:
-            d.polygon([to_px(*p) for p in poly], outline=ROOM_LINE)
-    for name, poly in scene.rooms:
-        if len(poly) >= 3:
-            cx = float(np.mean([p[0] for p in poly]))
-            cy = float(np.mean([p[1] for p in poly]))
-            d.text(
-                to_px(cx, cy),
-                name,
-                fill=(71, 85, 105),
-                font=small,
-                anchor="mm",
-                stroke_width=2,
-                stroke_fill=(255, 255, 255),
-            )
+    _draw_rooms(d, scene, to_px, small)
     if len(scene.trajectory) >= 2:
         d.line([to_px(*p) for p in scene.trajectory], fill=TRAJECTORY, width=2, joint="curve")
     for rank, m in enumerate(scene.frontiers, start=1):
@@ -157,6 +143,26 @@ def draw_topdown(scene: TopDownScene, side_px: int = 480, max_px_per_m: float = 
         d.rectangle([0, 0, img.width, title_h], fill=(30, 41, 59))
         d.text((6, title_h / 2), scene.title, fill=(241, 245, 249), font=small, anchor="lm")
     return img
+
+
+def _draw_rooms(d: ImageDraw.ImageDraw, scene: TopDownScene, to_px: Callable, font: Any) -> None:
+    """Room outlines, then their names (over every outline)."""
+    for _name, poly in scene.rooms:
+        if len(poly) >= 3:
+            d.polygon([to_px(*p) for p in poly], outline=ROOM_LINE)
+    for name, poly in scene.rooms:
+        if len(poly) >= 3:
+            cx = float(np.mean([p[0] for p in poly]))
+            cy = float(np.mean([p[1] for p in poly]))
+            d.text(
+                to_px(cx, cy),
+                name,
+                fill=(71, 85, 105),
+                font=font,
+                anchor="mm",
+                stroke_width=2,
+                stroke_fill=(255, 255, 255),
+            )
 
 
 def _draw_grid(img: Image.Image, scene: TopDownScene, x0: float, y1: float, scale: float, top: int) -> None:
