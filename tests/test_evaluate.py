@@ -29,20 +29,9 @@ from fasteqa.errors import ConfigError, DataFormatError
 from fasteqa.evaluate import EvalOptions, parse_shard, run_evaluation
 from fasteqa.perception.base import Usage
 from fasteqa.progress import Progress
+from fasteqa.records import AnswerResult, EpisodeResult, MemoryItem, StepRecord
 from fasteqa.report import EPISODE_REPORT, RUN_REPORT
-from fasteqa.types import (
-    AnswerResult,
-    EpisodeResult,
-    EpisodeTask,
-    MemoryItem,
-    Observation,
-    ParsedQuestion,
-    Pose,
-    Question,
-    SceneMetadata,
-    StepRecord,
-    Target,
-)
+from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, Pose, Question, SceneMetadata, Target
 
 TESTS = Path(__file__).resolve().parent
 FAKE = "test_evaluate:fake_components"
@@ -195,7 +184,7 @@ class FakeJudge:
 
 
 def fake_components():
-    from fasteqa.runner.episode import Components
+    from fasteqa.runner.jobs import Components
 
     def perception(config):
         p = FakePerception()

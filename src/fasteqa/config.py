@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fasteqa.errors import ConfigError
+from fasteqa.registry import family
 
 
 def check_positive(name: str, value: float) -> None:
@@ -98,8 +99,7 @@ class FastEQAConfig:
     """Which backend serves each perception role, and the backends' settings."""
 
     def __post_init__(self) -> None:
-        # The policy family's registry (imported lazily: the core imports no family at load time).
-        importlib.import_module("fasteqa.agent.registry").POLICIES.get(self.policy)  # raises if unknown
+        family("policy").get(self.policy)  # ConfigError listing the registered policies
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError(f"seed must be an integer, got {self.seed!r}")
 
@@ -150,8 +150,3 @@ def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) ->
         return cls(**kwargs)
     except TypeError as e:
         raise ConfigError(f"invalid config section {prefix or '<root>'!r}: {e}") from e
-
-
-def get_preset(name: str) -> FastEQAConfig:
-    """The named preset (``fasteqa.agent.registry.PRESETS``); ConfigError listing the valid names."""
-    return importlib.import_module("fasteqa.agent.registry").get_preset(name)

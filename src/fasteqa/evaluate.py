@@ -13,7 +13,7 @@ habitat-sim imported before anything is written, so a wrong folder is one error,
 episode per question.
 
 Worker-side code (building the simulator, perception and agent, running one episode and turning
-its ``EpisodeResult`` into a row) lives in ``fasteqa.runner.episode``; this module only plans and
+its ``EpisodeResult`` into a row) lives in ``fasteqa.runner.worker``; this module only plans and
 collects. Neither imports the reports: the caller names the functions that draw them
 (``EvalOptions.episode_report`` and ``run_report``; the command line passes ``fasteqa.report``'s).
 """
@@ -31,16 +31,11 @@ from fasteqa.config import FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
-from fasteqa.runner.episode import (
-    DEFAULT_COMPONENTS,
-    EpisodeTask,
-    error_row,
-    release_cached,
-    run_episode,
-    trial_seed,
-)
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
+from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, trial_seed
+from fasteqa.runner.rows import error_row
 from fasteqa.runner.simulators import SimulatorChoice, check_scenes
+from fasteqa.runner.worker import release_cached, run_episode
 from fasteqa.types import Question
 
 JUDGE_CACHE = "judge_cache.jsonl"
@@ -242,7 +237,7 @@ def run_evaluation(
 
     with rundir.ResultsWriter(out / rundir.RESULTS_JSONL) as writer:
 
-        def on_result(task: EpisodeTask, row: dict) -> None:
+        def on_result(task: EpisodeJob, row: dict) -> None:
             writer.append(row)
             prog.episode_done(
                 task.label,
@@ -251,7 +246,7 @@ def run_evaluation(
                 detail=f"{row.get('steps')} steps" if not row.get("error") else row["error"][:80],
             )
 
-        def on_failure(task: EpisodeTask, exc: BaseException) -> None:
+        def on_failure(task: EpisodeJob, exc: BaseException) -> None:
             on_result(task, error_row(task, exc))
 
         executor = make_executor(opts.executor, opts.workers, opts.ray_address)
@@ -274,10 +269,10 @@ def _episode_tasks(
     sim: SimulatorChoice,
     selected: Sequence[Question],
     done: set[tuple[str, int]],
-) -> list[EpisodeTask]:
+) -> list[EpisodeJob]:
     """The (question, trial) episodes of ``selected`` not in ``done``, trial by trial."""
     return [
-        EpisodeTask(
+        EpisodeJob(
             question=q,
             trial=t,
             seed=trial_seed(config.seed, t),

@@ -35,6 +35,26 @@ S = TypeVar("S", bound=Spec)
 
 _plugins_loaded: set[str] = set()
 
+# Where each family's registry is defined; ``family(name)`` imports it on first use, so that code
+# below the families (the config's checks) can name a family without importing its package.
+FAMILY_MODULES = {
+    "simulator": "fasteqa.sim.registry",
+    "perception backend": "fasteqa.perception.registry",
+    "policy": "fasteqa.agent.registry",
+    "preset": "fasteqa.agent.registry",
+    "benchmark kind": "fasteqa.bench.registry",
+}
+_families: dict[str, Registry] = {}
+
+
+def family(name: str) -> Registry:
+    """The registry of the family called ``name`` (a key of ``FAMILY_MODULES``)."""
+    if name not in _families:
+        if name not in FAMILY_MODULES:
+            raise ConfigError(f"unknown family {name!r}; valid: {', '.join(FAMILY_MODULES)}")
+        importlib.import_module(FAMILY_MODULES[name])
+    return _families[name]
+
 
 def load_plugins() -> None:
     """Import every module named in ``$FASTEQA_PLUGINS`` once per process (they register members)."""
@@ -67,6 +87,7 @@ class Registry(Generic[S]):
         self.family = family
         """What the members are called in messages ("simulator", "policy", ...)."""
         self._specs: dict[str, S] = {}
+        _families.setdefault(family, self)
 
     def register(self, spec: S, replace: bool = False) -> S:
         """Add ``spec``; a second member of the same name is an error unless ``replace``."""

@@ -6,9 +6,9 @@ from agent_helpers import question_about
 
 from fasteqa.agent import build_agent, build_policy
 from fasteqa.agent.config import AgentConfig
-from fasteqa.agent.episode import obstruction, visible_objects
+from fasteqa.agent.episode_state import obstruction, visible_objects
 from fasteqa.agent.policy import DoorwayFrontiers, FastEQAPolicy, PlainFrontiers, room_goal
-from fasteqa.config import get_preset
+from fasteqa.agent.registry import get_preset
 from fasteqa.perception.factory import build_perception
 from fasteqa.runner.rows import first_evidence_step
 from fasteqa.sim.procedural import ProceduralSimulator

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fasteqa.types import MemoryItem, ObjectInfo, Observation, Pose, RoomInfo, SceneMetadata
+from fasteqa.records import MemoryItem
+from fasteqa.types import ObjectInfo, Observation, Pose, RoomInfo, SceneMetadata
 
 H, W = 48, 64
 

@@ -25,7 +25,8 @@ from fasteqa.perception.base import (
 )
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.hf import HFBackend, HFConfig
-from fasteqa.types import MemoryItem, Observation, ParsedQuestion, Pose, Question, Target
+from fasteqa.records import MemoryItem
+from fasteqa.types import Observation, ParsedQuestion, Pose, Question, Target
 
 torch = pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")

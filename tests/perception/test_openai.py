@@ -23,7 +23,8 @@ from fasteqa.perception.base import QuestionParser, QuestionRelevance, Reasoner,
 from fasteqa.perception.cache import ResponseCache  # noqa: E402
 from fasteqa.perception.openai_api import OpenAIBackend, OpenAIConfig  # noqa: E402
 from fasteqa.perception.prompts import yes_probability  # noqa: E402
-from fasteqa.types import MemoryItem, Observation, ParsedQuestion, Pose, Question, Target  # noqa: E402
+from fasteqa.records import MemoryItem  # noqa: E402
+from fasteqa.types import Observation, ParsedQuestion, Pose, Question, Target  # noqa: E402
 
 KEY_ENV = "FASTEQA_TEST_OPENAI_KEY"
 SECRET = "sk-test-9f8e7d6c5b4a-DO-NOT-LEAK"

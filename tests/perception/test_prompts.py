@@ -11,7 +11,8 @@ import pytest
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception import prompts
-from fasteqa.types import QUESTION_TYPES, MemoryItem, Observation, ParsedQuestion, Pose, Question, Target
+from fasteqa.records import MemoryItem
+from fasteqa.types import QUESTION_TYPES, Observation, ParsedQuestion, Pose, Question, Target
 
 REQUIRED = {
     "parse_question",

@@ -9,12 +9,10 @@ import numpy as np
 
 from fasteqa import rundir
 from fasteqa.bench.metrics import summarize
-from fasteqa.report.episode import draw_episode
+from fasteqa.records import AnswerResult, EpisodeResult, MemoryItem, StepRecord
+from fasteqa.report.episode_page import draw_episode
 from fasteqa.rundir.recorder import EpisodeRecorder
 from fasteqa.types import (
-    AnswerResult,
-    EpisodeResult,
-    MemoryItem,
     ObjectInfo,
     Observation,
     ParsedQuestion,
@@ -22,7 +20,6 @@ from fasteqa.types import (
     Question,
     RoomInfo,
     SceneMetadata,
-    StepRecord,
     Target,
 )
 

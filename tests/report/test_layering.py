@@ -13,8 +13,8 @@ def _imported(modules: str) -> set[str]:
 
 
 def test_runner_imports_no_report_and_reports_import_no_runner():
-    runner = _imported("fasteqa.evaluate, fasteqa.runner.episode, fasteqa.rundir.recorder")
+    runner = _imported("fasteqa.evaluate, fasteqa.runner.worker, fasteqa.rundir.recorder")
     assert not {m for m in runner if m.startswith("fasteqa.report")}
-    report = _imported("fasteqa.report.run, fasteqa.report.episode")
+    report = _imported("fasteqa.report.run, fasteqa.report.episode_page")
     assert "fasteqa.rundir" in report
     assert not {m for m in report if m.startswith(("fasteqa.runner", "fasteqa.evaluate", "fasteqa.cli"))}

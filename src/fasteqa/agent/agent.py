@@ -6,14 +6,15 @@ import math
 from collections import Counter
 
 from fasteqa.agent.config import AgentConfig
-from fasteqa.agent.episode import Episode, StageTimer
+from fasteqa.agent.episode_state import Episode, StageTimer
 from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy
 from fasteqa.agent.question import parse_question
 from fasteqa.mapping import Mapper, MappingConfig
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Perception
+from fasteqa.records import ActionKind, EpisodeResult, StepType
 from fasteqa.sim.base import Simulator
-from fasteqa.types import ActionKind, EpisodeResult, EpisodeTask, StepType
+from fasteqa.types import EpisodeTask
 
 
 class Agent:

@@ -17,7 +17,8 @@ from scipy import ndimage
 
 from fasteqa.mapping import Frontier, Mapper, PlannedPath
 from fasteqa.perception.base import RoomDetection
-from fasteqa.types import ActionKind, Observation, ParsedQuestion, Pose, StepType
+from fasteqa.records import ActionKind, StepType
+from fasteqa.types import Observation, ParsedQuestion, Pose
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,8 @@ from scipy import ndimage
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.exploration import Action, StepContext, move_along
 from fasteqa.perception.base import RoomHeatmap
-from fasteqa.types import ActionKind, Observation, StepType
+from fasteqa.records import ActionKind, StepType
+from fasteqa.types import Observation
 
 
 def room_goal(obs: Observation, heat: np.ndarray, threshold: float) -> tuple[float, float] | None:

@@ -11,7 +11,8 @@ import math
 from dataclasses import dataclass
 
 from fasteqa.agent.config import MemoryConfig
-from fasteqa.types import MemoryItem, Observation
+from fasteqa.records import MemoryItem
+from fasteqa.types import Observation
 
 
 @dataclass(frozen=True)

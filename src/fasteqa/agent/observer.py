@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
 
-from fasteqa.types import EpisodeResult, Observation, StepRecord
+from fasteqa.records import EpisodeResult, StepRecord
+from fasteqa.types import Observation
 
 if TYPE_CHECKING:
     from fasteqa.mapping import Frontier, Maps2D

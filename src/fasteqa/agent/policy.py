@@ -28,7 +28,8 @@ from fasteqa.agent.exploration import (
     unseen_space_step,
 )
 from fasteqa.agent.local import LocalRelevance, room_goal
-from fasteqa.types import ActionKind, EpisodeTask, StepType
+from fasteqa.records import ActionKind, StepType
+from fasteqa.types import EpisodeTask
 
 if TYPE_CHECKING:
     from fasteqa.config import FastEQAConfig

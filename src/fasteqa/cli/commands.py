@@ -235,8 +235,8 @@ def demo_questions(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from fasteqa.agent.registry import get_preset
     from fasteqa.bench.generator import generate_benchmark, write_jsonl
-    from fasteqa.config import get_preset
     from fasteqa.evaluate import EvalOptions, run_evaluation
 
     if args.questions < 1:
@@ -292,7 +292,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     if not (out / rundir.RESULTS_JSONL).exists():
         raise ConfigError(f"{out} is not a run directory (no {rundir.RESULTS_JSONL})")
     if args.episodes:
-        from fasteqa.report.episode import draw_episode
+        from fasteqa.report.episode_page import draw_episode
 
         folders = [
             p for p in sorted((out / rundir.EPISODES_DIR).glob("*")) if (p / rundir.EPISODE_JSON).exists()

@@ -50,7 +50,8 @@ def _deep_merge(base: dict[str, Any], extra: dict[str, Any]) -> dict[str, Any]:
 
 def resolve_config(args: argparse.Namespace) -> Any:
     """The FastEQAConfig of a command: preset, then --config, then the flags, then --set."""
-    from fasteqa.config import FastEQAConfig, get_preset
+    from fasteqa.agent.registry import get_preset
+    from fasteqa.config import FastEQAConfig
 
     config = get_preset(args.preset)
     if getattr(args, "config", None):

@@ -21,16 +21,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from fasteqa.types import (
-    ROOM_TYPES,
-    AnswerResult,
-    MemoryItem,
-    Observation,
-    ParsedQuestion,
-    Question,
-    SceneMetadata,
-    StopDecision,
-)
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
+from fasteqa.types import ROOM_TYPES, Observation, ParsedQuestion, Question, SceneMetadata
 
 ROLES = (
     "parser",

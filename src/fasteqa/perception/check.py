@@ -23,11 +23,10 @@ import numpy as np
 from fasteqa.errors import FastEQAError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES, RoomDetection, SceneAware
 from fasteqa.perception.registry import BACKENDS
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import (
     CHOICE_LETTERS,
     QUESTION_TYPES,
-    AnswerResult,
-    MemoryItem,
     ObjectInfo,
     Observation,
     ParsedQuestion,
@@ -35,7 +34,6 @@ from fasteqa.types import (
     Question,
     RoomInfo,
     SceneMetadata,
-    StopDecision,
     Target,
 )
 

@@ -42,15 +42,8 @@ from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection, Usag
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.images import image_hash
 from fasteqa.perception.lexical import ParserFallback
-from fasteqa.types import (
-    CHOICE_LETTERS,
-    AnswerResult,
-    MemoryItem,
-    Observation,
-    ParsedQuestion,
-    Question,
-    StopDecision,
-)
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
+from fasteqa.types import CHOICE_LETTERS, Observation, ParsedQuestion, Question
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig

@@ -36,7 +36,8 @@ from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.lexical import ParserFallback
 from fasteqa.perception.lexicon import yes_no
 from fasteqa.perception.openai_chat import ChatClient, ChatReply, OpenAIConfig
-from fasteqa.types import AnswerResult, MemoryItem, Observation, ParsedQuestion, Question, StopDecision
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
+from fasteqa.types import Observation, ParsedQuestion, Question
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig

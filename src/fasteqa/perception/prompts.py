@@ -22,10 +22,10 @@ from importlib import resources
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.lexicon import yes_no
+from fasteqa.records import MemoryItem
 from fasteqa.types import (
     CHOICE_LETTERS,
     QUESTION_TYPES,
-    MemoryItem,
     ParsedQuestion,
     Question,
     Target,

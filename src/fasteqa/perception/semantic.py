@@ -41,17 +41,8 @@ from fasteqa.perception.config import NoiseConfig, SemanticConfig
 from fasteqa.perception.lexical import LexicalParser
 from fasteqa.perception.semantic_reasoner import SemanticReasoner
 from fasteqa.perception.semantic_scene import SceneBinding, SceneState, ViewFacts, norm, saturate
-from fasteqa.types import (
-    AnswerResult,
-    MemoryItem,
-    Observation,
-    ParsedQuestion,
-    Question,
-    RoomInfo,
-    SceneMetadata,
-    StopDecision,
-    Target,
-)
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
+from fasteqa.types import Observation, ParsedQuestion, Question, RoomInfo, SceneMetadata, Target
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig

@@ -24,17 +24,8 @@ from fasteqa.perception.config import SemanticConfig
 from fasteqa.perception.lexicon import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
 from fasteqa.perception.semantic_options import answer_options
 from fasteqa.perception.semantic_scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
-from fasteqa.types import (
-    AnswerResult,
-    MemoryItem,
-    Observation,
-    ParsedQuestion,
-    Question,
-    RoomInfo,
-    StopDecision,
-    Target,
-    choice_letter,
-)
+from fasteqa.records import AnswerResult, MemoryItem, StopDecision
+from fasteqa.types import Observation, ParsedQuestion, Question, RoomInfo, Target, choice_letter
 
 _NEAR = re.compile(r"\b(next to|near|beside|by|close to|around|on|under|above|below|behind|in front of|at)\b")
 # Things that lie under or around everything: never the answer to "what is next to X".

@@ -5,7 +5,7 @@ The runner does not import this package: whoever starts a run names the drawers 
 ``fasteqa.evaluate.EvalOptions`` (``episode_report=EPISODE_REPORT, run_report=RUN_REPORT``).
 """
 
-EPISODE_REPORT = "fasteqa.report.episode:draw_episode"
+EPISODE_REPORT = "fasteqa.report.episode_page:draw_episode"
 """Draws ``episode.html``, ``topdown/`` and ``animation.gif`` in a recorded episode folder."""
 RUN_REPORT = "fasteqa.report.run:write_run_report"
 """Writes ``report.html`` of a run directory."""

@@ -15,8 +15,8 @@ from typing import Any
 
 from fasteqa import rundir
 from fasteqa.perception.base import ROLES
+from fasteqa.records import STAGES
 from fasteqa.report import html as H
-from fasteqa.types import STAGES
 
 
 def _load_json(path: Path) -> dict[str, Any]:

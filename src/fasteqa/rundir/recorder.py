@@ -2,7 +2,7 @@
 
 This is the episode half of the run-directory format: what is recorded and how it is stored.
 Drawing the episode report from the folder is the caller's choice (``finish(row, draw=...)``;
-``fasteqa.report.episode.draw_episode`` is the one the command line uses).
+``fasteqa.report.episode_page.draw_episode`` is the one the command line uses).
 
 ``on_step`` is on the agent's hot path, so it only keeps cheap things: a small JPEG of the view,
 the 2D map layers packed to bits (``np.packbits``), the doorway and frontier markers and the step
@@ -33,10 +33,11 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from fasteqa.records import EpisodeResult, StepRecord
 from fasteqa.registry import load_target
 from fasteqa.rundir.files import json_default
 from fasteqa.rundir.layout import EPISODE_JSON, MAPS_NPZ
-from fasteqa.types import EpisodeResult, Observation, Question, SceneMetadata, StepRecord
+from fasteqa.types import Observation, Question, SceneMetadata
 
 EpisodeDrawer = Callable[[Path], object]
 """Draws an episode's report into its folder (called with the folder, before it is renamed)."""

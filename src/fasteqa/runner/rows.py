@@ -6,12 +6,11 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-from fasteqa.types import STAGES, EpisodeResult, Question, StepRecord
-
-if TYPE_CHECKING:
-    from fasteqa.runner.episode import EpisodeTask
+from fasteqa.records import STAGES, EpisodeResult, StepRecord
+from fasteqa.runner.jobs import EpisodeJob
+from fasteqa.types import Question
 
 
 def first_evidence_step(records: Sequence[StepRecord], evidence: Sequence[int]) -> int | None:
@@ -37,7 +36,7 @@ def is_correct(question: Question, prediction: str | None) -> bool | None:
     return prediction.strip().upper()[:1] == question.answer.strip().upper()[:1]
 
 
-def _base_row(task: EpisodeTask) -> dict[str, Any]:
+def _base_row(task: EpisodeJob) -> dict[str, Any]:
     q = task.question
     return {
         "question_id": q.question_id,
@@ -58,7 +57,7 @@ def _base_row(task: EpisodeTask) -> dict[str, Any]:
 
 
 def build_row(
-    task: EpisodeTask, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
+    task: EpisodeJob, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
 ) -> dict[str, Any]:
     """The results.jsonl row of a finished episode (keys of DESIGN §4.4 plus a few more)."""
     q = task.question
@@ -123,7 +122,7 @@ def judge_row(row: dict[str, Any], perception: Any, config: Any, cache_path: str
     return score_open_answers([row], judge, cache_path=cache_path, judge_name=str(config.perception.judge))[0]
 
 
-def error_row(task: EpisodeTask, exc: BaseException, wall_time_s: float = 0.0) -> dict[str, Any]:
+def error_row(task: EpisodeJob, exc: BaseException, wall_time_s: float = 0.0) -> dict[str, Any]:
     """The row of an episode that failed: wrong for multiple choice, σ = 1 for open questions."""
     q = task.question
     row = _base_row(task)

@@ -1,5 +1,5 @@
 """One episode, worker side: build (or reuse) the simulator, perception and agent, run the
-question, and turn the ``EpisodeResult`` into a results.jsonl row (DESIGN §4.4).
+question, and turn the ``EpisodeResult`` into a results.jsonl row (``fasteqa.runner.rows``).
 
 A worker process keeps its last simulator (a house and its GL context, or an HM3D scene, are costly
 to build) and its perception bundle (models are costly to load) between episodes. In habitat the
@@ -17,73 +17,13 @@ import time
 import traceback
 import warnings
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fasteqa.errors import ConfigError, SceneError
+from fasteqa.runner.jobs import Components, EpisodeJob
 from fasteqa.runner.rows import build_row, error_row, judge_row
-from fasteqa.runner.simulators import SimulatorChoice, missing_start
-from fasteqa.types import Question
-
-DEFAULT_COMPONENTS = "fasteqa.runner.episode:default_components"
-
-
-@dataclass(frozen=True)
-class Components:
-    """How a worker builds what an episode needs. ``default_components`` is the real thing; other
-    simulator backends or test doubles provide their own through ``EvalOptions.components``."""
-
-    make_simulator: Callable[..., Any]
-    """(scene_id, FastEQAConfig, **options) -> Simulator. scene_id is a ``make_simulator`` id
-    ("procedural:SEED", "habitat:SCENE"); habitat scenes get ``hm3d_root=`` as an option."""
-    build_perception: Callable[[Any], Any]
-    """FastEQAConfig -> Perception."""
-    build_agent: Callable[[Any, Any], Any]
-    """(FastEQAConfig, Perception) -> Agent with ``run(sim, question, observer)``."""
-
-
-def default_components() -> Components:
-    """The registered simulators (``fasteqa.sim.make_simulator``), perception and agent."""
-    from fasteqa.agent import build_agent
-    from fasteqa.perception.factory import build_perception
-    from fasteqa.sim import make_simulator
-
-    def sim(scene_id: str, config: Any, **options: Any) -> Any:
-        return make_simulator(scene_id, camera=config.camera, house=config.house, **options)
-
-    return Components(sim, lambda config: build_perception(config.perception), build_agent)
-
-
-@dataclass(frozen=True)
-class EpisodeTask:
-    """One (question, trial) episode to run; picklable (sent to worker processes and Ray)."""
-
-    question: Question
-    trial: int
-    seed: int
-    config: Any
-    """The resolved ``FastEQAConfig`` (the trial's seed is applied in the worker)."""
-    episode_dir: str | None
-    """Where to record the episode (None: no recording)."""
-    components: str = DEFAULT_COMPONENTS
-    judge_cache: str | None = None
-    """JSONL cache of open-answer judgments (``fasteqa.bench.judge.JudgeCache``), None: no cache."""
-    simulator: SimulatorChoice = SimulatorChoice()
-    """Which simulator loads the question's scene (procedural houses or habitat-sim on HM3D)."""
-    episode_report: str | None = None
-    """"module:function" drawing the recorded episode's report (None: no report)."""
-
-    @property
-    def label(self) -> str:
-        q = self.question.question_id
-        return q if self.trial == 0 else f"{q}#{self.trial}"
-
-
-def trial_seed(base_seed: int, trial: int) -> int:
-    """The agent seed of trial ``trial`` (trial 0 uses the config's own seed)."""
-    return int(base_seed) + int(trial)
-
+from fasteqa.runner.simulators import missing_start
 
 # ----------------------------------------------------------------------------- worker state
 
@@ -155,7 +95,7 @@ def _as_dict(obj: Any) -> Any:
 # ----------------------------------------------------------------------------- one episode
 
 
-def run_episode(task: EpisodeTask, step_sink: Callable[[str, int, int], None] | None = None) -> dict:
+def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | None = None) -> dict:
     """Run one episode and return its row; never raises for a failure inside the episode."""
     t0 = time.perf_counter()
     recorder = None

@@ -20,18 +20,9 @@ from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
+from fasteqa.records import STAGES, ActionKind, EpisodeResult, StepRecord, StepType, counts_toward_budget
 from fasteqa.sim.base import Simulator
-from fasteqa.types import (
-    STAGES,
-    ActionKind,
-    EpisodeResult,
-    EpisodeTask,
-    Observation,
-    ParsedQuestion,
-    StepRecord,
-    StepType,
-    counts_toward_budget,
-)
+from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
 
 @dataclass

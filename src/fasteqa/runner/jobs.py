@@ -1,0 +1,70 @@
+"""What the runner sends to a worker: one (question, trial) episode to run and how to build its
+simulator, perception and agent."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from fasteqa.runner.simulators import SimulatorChoice
+from fasteqa.types import Question
+
+DEFAULT_COMPONENTS = "fasteqa.runner.jobs:default_components"
+
+
+@dataclass(frozen=True)
+class Components:
+    """How a worker builds what an episode needs. ``default_components`` is the real thing; other
+    simulator backends or test doubles provide their own through ``EvalOptions.components``."""
+
+    make_simulator: Callable[..., Any]
+    """(scene_id, FastEQAConfig, **options) -> Simulator. scene_id is a ``make_simulator`` id
+    ("procedural:SEED", "habitat:SCENE"); habitat scenes get ``hm3d_root=`` as an option."""
+    build_perception: Callable[[Any], Any]
+    """FastEQAConfig -> Perception."""
+    build_agent: Callable[[Any, Any], Any]
+    """(FastEQAConfig, Perception) -> Agent with ``step_budget(area_m2)`` and
+    ``run(sim, task: EpisodeTask, observer)``."""
+
+
+def default_components() -> Components:
+    """The registered simulators (``fasteqa.sim.make_simulator``), perception and agent."""
+    from fasteqa.agent import build_agent
+    from fasteqa.perception.factory import build_perception
+    from fasteqa.sim import make_simulator
+
+    def sim(scene_id: str, config: Any, **options: Any) -> Any:
+        return make_simulator(scene_id, camera=config.camera, house=config.house, **options)
+
+    return Components(sim, lambda config: build_perception(config.perception), build_agent)
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    """One (question, trial) episode to run; picklable (sent to worker processes and Ray)."""
+
+    question: Question
+    trial: int
+    seed: int
+    config: Any
+    """The resolved ``FastEQAConfig`` (the trial's seed is applied in the worker)."""
+    episode_dir: str | None
+    """Where to record the episode (None: no recording)."""
+    components: str = DEFAULT_COMPONENTS
+    judge_cache: str | None = None
+    """JSONL cache of open-answer judgments (``fasteqa.bench.judge.JudgeCache``), None: no cache."""
+    simulator: SimulatorChoice = SimulatorChoice()
+    """Which simulator loads the question's scene (procedural houses or habitat-sim on HM3D)."""
+    episode_report: str | None = None
+    """"module:function" drawing the recorded episode's report (None: no report)."""
+
+    @property
+    def label(self) -> str:
+        q = self.question.question_id
+        return q if self.trial == 0 else f"{q}#{self.trial}"
+
+
+def trial_seed(base_seed: int, trial: int) -> int:
+    """The agent seed of trial ``trial`` (trial 0 uses the config's own seed)."""
+    return int(base_seed) + int(trial)
