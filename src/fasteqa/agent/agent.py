@@ -55,7 +55,7 @@ class Agent:
         timer, calls = StageTimer(), Counter()
         self.policy.reset(task, self.seed)
         with timer("reasoning"):
-            parsed = parse_question(self.perception.parser, task)  # targets T, rooms R
+            parsed = parse_question(self.perception.parser, task, self.room_vocabulary)  # targets T, rooms R
         calls["parser"] += 1
         self.perception.bind_scene(sim.metadata)
         with timer("render"):

@@ -24,9 +24,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from fasteqa.bench.registry import BENCHMARKS, metric_family
+from fasteqa.records import STAGES
 
 DEFAULT_GAMMA_S = 9.0
-STEP_TIME_PARTS = ("render", "mapping", "planning", "perception", "reasoning")
 
 
 def _mean(values: Sequence[float]) -> float | None:
@@ -247,7 +247,7 @@ def summarize(
     mean_step = breakdown = None
     if total_steps > 0 and any(t for t in times):
         mean_step = sum(float(t.get("total", 0.0)) for t in times) / total_steps
-        parts = sorted({k for t in times for k in t if k != "total"} | set(STEP_TIME_PARTS))
+        parts = sorted({k for t in times for k in t if k != "total"} | set(STAGES))
         breakdown = {p: sum(float(t.get(p, 0.0)) for t in times) / total_steps for p in parts}
     tokens = [r.get("tokens") for r in rows]
     return {

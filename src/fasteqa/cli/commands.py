@@ -20,6 +20,7 @@ from fasteqa import report, rundir
 from fasteqa.cli.logs import run_log
 from fasteqa.cli.options import echo, progress_for, resolve_config, timestamp
 from fasteqa.errors import ConfigError
+from fasteqa.types import choice_letter, format_choices
 
 log = logging.getLogger(__name__)
 
@@ -206,7 +207,7 @@ def _print_answer(question: Any, row: dict[str, Any], out: Path) -> None:
     echo(f"question: {question.question}")
     if question.choices:
         for i, c in enumerate(question.choices):
-            echo(f"  {chr(65 + i)}. {c}")
+            echo(f"  {choice_letter(i)}. {c}")
     verdict = {True: "  (correct)", False: "  (wrong)"}.get(row.get("correct"), "")
     echo(f"answer: {row['prediction']}{verdict}")
     log.info("answer: %s%s, steps %s, stop: %s", row["prediction"], verdict, row["steps"], row["stop_reason"])
@@ -270,7 +271,7 @@ def _print_demo(outcome: Any) -> None:
     for row in outcome.rows:
         echo(f"[{row['category']}] {row['question']}")
         if row.get("choices"):
-            echo("    " + "  ".join(f"{chr(65 + i)}. {c}" for i, c in enumerate(row["choices"])))
+            echo("    " + format_choices(row["choices"]))
         verdict = {True: "correct", False: "wrong"}.get(row.get("correct"))
         if verdict is None:
             verdict = f"judge score {row.get('llm_score')}/5"

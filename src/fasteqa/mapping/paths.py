@@ -17,6 +17,75 @@ _SQRT2 = math.sqrt(2.0)
 
 
 @numba.njit(cache=True)
+def _heap_pop(heap_f, heap_n, size):  # pragma: no cover - compiled
+    """Remove the minimum of the binary heap of ``size`` entries; returns (node, new size)."""
+    node = heap_n[0]
+    size -= 1
+    if size > 0:
+        lf = heap_f[size]
+        ln = heap_n[size]
+        pos = 0
+        while True:
+            c = 2 * pos + 1
+            if c >= size:
+                break
+            if c + 1 < size and heap_f[c + 1] < heap_f[c]:
+                c += 1
+            if heap_f[c] < lf:
+                heap_f[pos] = heap_f[c]
+                heap_n[pos] = heap_n[c]
+                pos = c
+            else:
+                break
+        heap_f[pos] = lf
+        heap_n[pos] = ln
+    return node, size
+
+
+@numba.njit(cache=True)
+def _heap_push(heap_f, heap_n, size, f, node):  # pragma: no cover - compiled
+    """Add (f, node) to the heap, growing its arrays when full; returns (heap_f, heap_n, size)."""
+    if size >= heap_f.shape[0]:
+        cap = 2 * heap_f.shape[0]
+        nf = np.empty(cap)
+        nn = np.empty(cap, dtype=np.int64)
+        nf[:size] = heap_f[:size]
+        nn[:size] = heap_n[:size]
+        heap_f = nf
+        heap_n = nn
+    pos = size
+    while pos > 0:
+        p = (pos - 1) // 2
+        if heap_f[p] > f:
+            heap_f[pos] = heap_f[p]
+            heap_n[pos] = heap_n[p]
+            pos = p
+        else:
+            break
+    heap_f[pos] = f
+    heap_n[pos] = node
+    return heap_f, heap_n, size + 1
+
+
+@numba.njit(cache=True)
+def _trace_back(parent, s, t, ny):  # pragma: no cover - compiled
+    """The cells (N, 2) from node s to node t following ``parent`` links back from t."""
+    length = 1
+    k = t
+    while k != s:
+        k = parent[k]
+        length += 1
+    out = np.empty((length, 2), dtype=np.int64)
+    k = t
+    for idx in range(length - 1, -1, -1):
+        out[idx, 0] = k // ny
+        out[idx, 1] = k % ny
+        if idx > 0:
+            k = parent[k]
+    return out
+
+
+@numba.njit(cache=True)
 def _astar_kernel(passable, safe, unsafe_cost, start, goal):  # pragma: no cover - compiled
     """Cell path (N, 2) int64 from start to goal (empty when unreachable)."""
     nx, ny = passable.shape
@@ -24,10 +93,8 @@ def _astar_kernel(passable, safe, unsafe_cost, start, goal):  # pragma: no cover
     g = np.full(n, np.inf)
     parent = -np.ones(n, dtype=np.int64)
     closed = np.zeros(n, dtype=np.bool_)
-    cap = 16 * 1024
-    heap_f = np.empty(cap)
-    heap_n = np.empty(cap, dtype=np.int64)
-    size = 0
+    heap_f = np.empty(16 * 1024)
+    heap_n = np.empty(16 * 1024, dtype=np.int64)
     s = start[0] * ny + start[1]
     t = goal[0] * ny + goal[1]
     g[s] = 0.0
@@ -38,27 +105,7 @@ def _astar_kernel(passable, safe, unsafe_cost, start, goal):  # pragma: no cover
     dj = (0, 0, 1, -1, 1, -1, 1, -1)
     gi, gj = goal[0], goal[1]
     while size > 0:
-        # pop min
-        node = heap_n[0]
-        size -= 1
-        if size > 0:
-            lf = heap_f[size]
-            ln = heap_n[size]
-            pos = 0
-            while True:
-                c = 2 * pos + 1
-                if c >= size:
-                    break
-                if c + 1 < size and heap_f[c + 1] < heap_f[c]:
-                    c += 1
-                if heap_f[c] < lf:
-                    heap_f[pos] = heap_f[c]
-                    heap_n[pos] = heap_n[c]
-                    pos = c
-                else:
-                    break
-            heap_f[pos] = lf
-            heap_n[pos] = ln
+        node, size = _heap_pop(heap_f, heap_n, size)
         if closed[node]:
             continue
         closed[node] = True
@@ -86,42 +133,10 @@ def _astar_kernel(passable, safe, unsafe_cost, start, goal):  # pragma: no cover
                 ai = abs(ni - gi)
                 aj = abs(nj - gj)
                 h = max(ai, aj) + (_SQRT2 - 1.0) * min(ai, aj)
-                if size >= cap:
-                    cap *= 2
-                    nf = np.empty(cap)
-                    nn = np.empty(cap, dtype=np.int64)
-                    nf[:size] = heap_f[:size]
-                    nn[:size] = heap_n[:size]
-                    heap_f = nf
-                    heap_n = nn
-                pos = size
-                size += 1
-                f = ng + h
-                while pos > 0:
-                    p = (pos - 1) // 2
-                    if heap_f[p] > f:
-                        heap_f[pos] = heap_f[p]
-                        heap_n[pos] = heap_n[p]
-                        pos = p
-                    else:
-                        break
-                heap_f[pos] = f
-                heap_n[pos] = m
+                heap_f, heap_n, size = _heap_push(heap_f, heap_n, size, ng + h, m)
     if not closed[t]:
         return np.zeros((0, 2), dtype=np.int64)
-    length = 1
-    k = t
-    while k != s:
-        k = parent[k]
-        length += 1
-    out = np.empty((length, 2), dtype=np.int64)
-    k = t
-    for idx in range(length - 1, -1, -1):
-        out[idx, 0] = k // ny
-        out[idx, 1] = k % ny
-        if idx > 0:
-            k = parent[k]
-    return out
+    return _trace_back(parent, s, t, ny)
 
 
 @numba.njit(cache=True)

@@ -21,6 +21,7 @@ from fasteqa.report import html as H
 from fasteqa.report.topdown import Marker, TopDownScene, draw_topdown, legend_items
 from fasteqa.rundir.layout import EPISODE_HTML, EPISODE_JSON, MAPS_NPZ
 from fasteqa.rundir.recorder import unpack
+from fasteqa.types import format_choices
 
 ANIMATION_GIF = "animation.gif"
 
@@ -139,7 +140,7 @@ def episode_html(doc: Mapping[str, Any], has_gif: bool = True) -> str:
     badge = H.badge(correct, row.get("llm_score"))
     facts = [
         ("question", q.get("question")),
-        ("choices", " | ".join(f"{chr(65 + i)}. {c}" for i, c in enumerate(choices)) or None),
+        ("choices", format_choices(choices, sep=" | ") or None),
         ("ground truth", q.get("answer")),
         ("prediction", res.get("answer")),
         ("category", q.get("category")),
