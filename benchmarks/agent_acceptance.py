@@ -7,7 +7,7 @@ evidence view was seen, with the spread over houses.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/agent_acceptance.py --houses 10 --workers 2
 
-Targets (issue 5): fast-eqa SR >= 80 %, blind within 10 points of chance, fast-eqa's mean first
+Targets: fast-eqa SR >= 80 %, blind within 10 points of chance, fast-eqa's mean first
 evidence step below fbe's.
 """
 

@@ -252,7 +252,7 @@ def _cli(out: Path, bench: Path) -> subprocess.Popen:
 
 
 def test_kill9_real_eval_and_rerun_gives_the_same_summary(tmp_path):
-    """Acceptance (issue 6) with the real CLI, simulator, agent and semantic perception."""
+    """Acceptance with the real CLI, simulator, agent and semantic perception."""
     bench = _generate(tmp_path / "b.jsonl", houses=1, per_house=4)
     ref = _cli(tmp_path / "ref", bench)
     t0 = time.monotonic()

@@ -521,7 +521,7 @@ def _eval_subprocess(out: Path, n: int, record: bool, step_s: float) -> subproce
 
 
 def test_kill9_and_rerun_loses_and_duplicates_nothing(tmp_path):
-    """Acceptance (issue 6): kill -9 a running eval at a random moment, rerun the same command."""
+    """Acceptance: kill -9 a running eval at a random moment, rerun the same command."""
     n = 8  # x 2 trials = 16 episodes of ~0.1-0.25 s
     ref = _eval_subprocess(tmp_path / "ref", n, True, 0.04)
     assert ref.wait(timeout=120) == 0, ref.stderr.read().decode()

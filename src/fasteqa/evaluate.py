@@ -1,4 +1,4 @@
-"""The crash-safe evaluation runner behind ``fasteqa eval`` (DESIGN §4.4, issue 6).
+"""The crash-safe evaluation runner behind ``fasteqa eval`` (docs/formats.md §2).
 
 ``run_evaluation`` loads a benchmark, works out which (question, trial) episodes are still missing
 from the run directory, runs them (in this process, a spawn pool, or on Ray), appends one row per

@@ -1,6 +1,6 @@
 """Frozen dataclasses passed between stages.
 
-Frames and units (DESIGN §4.1): world frame z-up, metres, right-handed; yaw about +z with 0 = +x.
+Frames and units (docs/formats.md §1): world frame z-up, metres, right-handed; yaw about +z with 0 = +x.
 ``T_world_camera`` is a 4x4 camera-to-world matrix in the OpenCV camera convention (x right, y down,
 z forward). Depth is z-depth in metres (float32), 0 where nothing was hit.
 """
@@ -84,7 +84,7 @@ class Intrinsics:
 
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float) -> Intrinsics:
-        """fx = fy = (W/2)/tan(hfov/2), principal point at the image centre (DESIGN §4.1)."""
+        """fx = fy = (W/2)/tan(hfov/2), principal point at the image centre (docs/formats.md §1)."""
         f = (width / 2.0) / math.tan(math.radians(hfov_deg) / 2.0)
         return cls(width, height, f, f, width / 2.0, height / 2.0)
 

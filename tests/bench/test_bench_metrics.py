@@ -1,4 +1,4 @@
-"""Metrics on hand-computed cases (DESIGN §4.6)."""
+"""Metrics on hand-computed cases (docs/formats.md §4)."""
 
 from __future__ import annotations
 

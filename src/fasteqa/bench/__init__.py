@@ -1,5 +1,5 @@
 """Benchmarks: loaders for every supported format, the procedural question generator, metrics and
-open-answer judging (DESIGN §4.5, §4.6)."""
+open-answer judging (docs/formats.md §3, §4)."""
 
 from fasteqa.bench.loaders import load_benchmark, parse_spec
 

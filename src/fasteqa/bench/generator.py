@@ -1,4 +1,4 @@
-"""The procedural benchmark generator (``fasteqa bench generate``, DESIGN §4.5).
+"""The procedural benchmark generator (``fasteqa bench generate``, docs/formats.md §3).
 
 For every house seed it builds the house (``ProceduralSimulator(seed, assets="primitive")``; only
 metadata and navigation are used, nothing is rendered), proposes candidate questions of every
@@ -139,7 +139,7 @@ def generate_benchmark(
     sim_factory: Callable[[int], Simulator] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Benchmark rows (DESIGN §4.5) for the houses ``seeds``, ``per_house`` questions each (fewer
+    """Benchmark rows (docs/formats.md §3) for the houses ``seeds``, ``per_house`` questions each (fewer
     when a house has fewer valid candidates). ``sim_factory(seed)`` builds the simulator
     (default: ``ProceduralSimulator(seed, assets="primitive")``); ``progress(done, total)`` is
     called after every house."""

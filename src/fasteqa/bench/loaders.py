@@ -3,7 +3,7 @@
 Specs (the same as ``fasteqa eval --benchmark``; the kinds are those of
 ``fasteqa.bench.registry.BENCHMARKS``):
 
-- ``FILE.jsonl`` or ``procedural:FILE.jsonl``: a procedural benchmark (DESIGN §4.5)
+- ``FILE.jsonl`` or ``procedural:FILE.jsonl``: a procedural benchmark (docs/formats.md §3)
 - ``hm-eqa:CSV`` or ``hm-eqa:CSV,POSES_CSV`` (poses default to ``scene_init_poses.csv`` beside it)
 - ``mt-hm3d:CSV`` or ``mt-hm3d:CSV,POSES_CSV``
 - ``express:JSON`` (EXPRESS-Bench), ``a-eqa:JSON`` (A-EQA with start poses)

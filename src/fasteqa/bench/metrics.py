@@ -1,4 +1,4 @@
-"""Evaluation metrics, exactly as in the paper's supplementary (DESIGN §4.6), as pure functions.
+"""Evaluation metrics, exactly as in the paper's supplementary (docs/formats.md §4), as pure functions.
 
 - SR = correct / N · 100 (multiple choice).
 - Normalized steps (paper) = mean_i q_i / sqrt(S_i · γ_s): q_i steps taken, S_i navigable area
@@ -200,7 +200,7 @@ def _headline(family: str, rows: Sequence[Mapping[str, Any]]) -> str:
 def summarize(
     rows: Sequence[Mapping[str, Any]], benchmark_kind: str, gamma_s: float = DEFAULT_GAMMA_S
 ) -> dict[str, Any]:
-    """The ``summary.json`` of a run (DESIGN §4.4) from its ``results.jsonl`` rows.
+    """The ``summary.json`` of a run (docs/formats.md §2) from its ``results.jsonl`` rows.
 
     Rows with an ``error`` count in ``n_errors`` and as failures (wrong / unanswered, σ = 1).
     ``success_rate``, ``llm_match`` and ``llm_score`` are means over the trials (pooled when the

@@ -1,4 +1,4 @@
-"""The ``fasteqa`` command line (DESIGN §4.2). ``fasteqa COMMAND --help`` shows examples.
+"""The ``fasteqa`` command line (docs/commands.md). ``fasteqa COMMAND --help`` shows examples.
 
 Errors the user can fix are printed as one line, ``fasteqa: error: <message>``, with exit code 2;
 Ctrl-C exits with 130. Progress goes to stderr (``--quiet`` silences it); results go to stdout;

@@ -1,4 +1,4 @@
-"""``fasteqa bench mapping``: time the mapping core over recorded frames (DESIGN §4.2).
+"""``fasteqa bench mapping``: time the mapping core over recorded frames (docs/commands.md).
 
 Input npz keys: ``depth`` (N, H, W) float32 metres, ``K`` (3, 3), ``T_world_camera`` (N, 4, 4),
 ``bounds`` (3, 2) metres. Each frame is integrated, then one planning step runs with the agent

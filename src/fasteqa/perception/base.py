@@ -1,4 +1,4 @@
-"""One small protocol per perception / reasoning role (DESIGN §1, issue "Perception").
+"""One small protocol per perception / reasoning role.
 
 Every role takes ``Observation`` objects (RGB plus, where the simulator provides them, label
 images) so that model backends and the built-in ``semantic`` backend are interchangeable. A
@@ -22,7 +22,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import ROOM_TYPES, Observation, ParsedQuestion, Question, SceneMetadata
+from fasteqa.types import ROOM_TYPES, EpisodeTask, Observation, ParsedQuestion, SceneMetadata
 
 ROLES = (
     "parser",
@@ -116,7 +116,7 @@ class RoomHeatmap(Protocol):
 class Reasoner(Protocol):
     def should_stop(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
@@ -127,7 +127,7 @@ class Reasoner(Protocol):
 
     def answer(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         chain_of_thought: bool = True,

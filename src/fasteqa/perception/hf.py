@@ -43,7 +43,7 @@ from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.images import image_hash
 from fasteqa.perception.lexical import ParserFallback
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import CHOICE_LETTERS, Observation, ParsedQuestion, Question
+from fasteqa.types import CHOICE_LETTERS, EpisodeTask, Observation, ParsedQuestion
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig
@@ -300,7 +300,7 @@ class HFBackend:
 
     def should_stop(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
@@ -316,7 +316,7 @@ class HFBackend:
 
     def answer(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         chain_of_thought: bool = True,

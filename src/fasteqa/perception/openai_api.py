@@ -37,7 +37,7 @@ from fasteqa.perception.lexical import ParserFallback
 from fasteqa.perception.lexicon import yes_no
 from fasteqa.perception.openai_chat import ChatClient, ChatReply, OpenAIConfig
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import Observation, ParsedQuestion, Question
+from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig
@@ -148,7 +148,7 @@ class OpenAIBackend(ChatClient):
 
     def should_stop(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
@@ -166,7 +166,7 @@ class OpenAIBackend(ChatClient):
 
     def answer(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         chain_of_thought: bool = True,

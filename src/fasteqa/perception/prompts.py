@@ -26,8 +26,8 @@ from fasteqa.records import MemoryItem
 from fasteqa.types import (
     CHOICE_LETTERS,
     QUESTION_TYPES,
+    EpisodeTask,
     ParsedQuestion,
-    Question,
     Target,
     choice_letter,
     format_choices,
@@ -86,7 +86,7 @@ def choices_text(choices: Sequence[str] | None) -> str:
     return format_choices(choices, sep="; ")
 
 
-def answer_format(question: Question) -> str:
+def answer_format(question: EpisodeTask) -> str:
     """What the final "Answer:" line must hold."""
     if question.choices:
         letters = ", ".join(CHOICE_LETTERS[: len(question.choices)])
@@ -110,7 +110,7 @@ def image_notes(memory: Sequence[MemoryItem], parsed: ParsedQuestion, current: b
 
 
 def reasoner_fields(
-    question: Question, parsed: ParsedQuestion, memory: Sequence[MemoryItem], current: bool = False
+    question: EpisodeTask, parsed: ParsedQuestion, memory: Sequence[MemoryItem], current: bool = False
 ) -> dict[str, object]:
     """The fields of the ``stop``, ``answer`` and ``answer_no_cot`` templates."""
     return {
@@ -262,7 +262,7 @@ def parse_choice(value: str, choices: Sequence[str]) -> str | None:
     return None
 
 
-def parse_answer(text: str, question: Question) -> str | None:
+def parse_answer(text: str, question: EpisodeTask) -> str | None:
     """The answer of an ``answer`` reply: a letter for multiple choice (None if none can be read),
     the phrase of the "Answer:" line (or the last non-empty line) for open questions."""
     value = final_value(text, "answer")

@@ -42,7 +42,7 @@ from fasteqa.perception.lexical import LexicalParser
 from fasteqa.perception.semantic_reasoner import SemanticReasoner
 from fasteqa.perception.semantic_scene import SceneBinding, SceneState, ViewFacts, norm, saturate
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import Observation, ParsedQuestion, Question, RoomInfo, SceneMetadata, Target
+from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, RoomInfo, SceneMetadata, Target
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig
@@ -181,7 +181,7 @@ class SemanticBackend:
     # ------------------------------------------------------------------------- reasoner
     def should_stop(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
@@ -190,7 +190,7 @@ class SemanticBackend:
 
     def answer(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         chain_of_thought: bool = True,

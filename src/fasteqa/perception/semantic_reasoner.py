@@ -25,7 +25,7 @@ from fasteqa.perception.lexicon import is_placeholder_choice, numbers_in, states
 from fasteqa.perception.semantic_options import answer_options
 from fasteqa.perception.semantic_scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import Observation, ParsedQuestion, Question, RoomInfo, Target, choice_letter
+from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, RoomInfo, Target, choice_letter
 
 _NEAR = re.compile(r"\b(next to|near|beside|by|close to|around|on|under|above|below|behind|in front of|at)\b")
 # Things that lie under or around everything: never the answer to "what is next to X".
@@ -48,7 +48,7 @@ class SemanticReasoner:
     # ------------------------------------------------------------------------- protocol
     def should_stop(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
@@ -60,7 +60,7 @@ class SemanticReasoner:
 
     def answer(
         self,
-        question: Question,
+        question: EpisodeTask,
         parsed: ParsedQuestion,
         memory: Sequence[MemoryItem],
         chain_of_thought: bool = True,
@@ -77,7 +77,7 @@ class SemanticReasoner:
         return AnswerResult(answer=answer, reasoning=reasoning, raw=raw)
 
     # ------------------------------------------------------------------------- reasoning
-    def _reason(self, question: Question, parsed: ParsedQuestion, observations: Sequence[Observation]):
+    def _reason(self, question: EpisodeTask, parsed: ParsedQuestion, observations: Sequence[Observation]):
         scene = self.scene
         cfg = self.config
         ev = Evidence(scene, observations, cfg.min_object_fraction, cfg.min_room_fraction)

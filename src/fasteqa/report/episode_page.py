@@ -1,6 +1,6 @@
 """The episode report: per-step top-down maps, views, memory per target, stop and answer reasoning,
 and an animation, drawn from a folder written by ``fasteqa.rundir.recorder.EpisodeRecorder``
-(DESIGN §4.4, issue 7).
+(docs/formats.md §2).
 
 ``draw_episode(folder)`` is idempotent: ``fasteqa report`` calls it again to rebuild a report.
 Every piece of text that came from a model or a benchmark file is HTML-escaped.

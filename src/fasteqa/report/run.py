@@ -1,5 +1,5 @@
 """The run report ``report.html``: summary table, success per category, step-time breakdown chart,
-model calls and tokens, and every episode with a link to its own report (DESIGN §4.4, issue 7).
+model calls and tokens, and every episode with a link to its own report (docs/formats.md §2).
 
 Self-contained: inline CSS and SVG, images as relative files of the run directory, no network.
 All text from results.jsonl (questions, model answers, errors) is HTML-escaped.

@@ -1,4 +1,4 @@
-"""The run-directory format (DESIGN §4.4), below both the runner that writes runs and the reports
+"""The run-directory format (docs/formats.md §2), below both the runner that writes runs and the reports
 that draw them: file names (``layout``), config.json / results.jsonl / summary.json reading and
 writing (``files``) and the recorded episode folders (``recorder``).
 

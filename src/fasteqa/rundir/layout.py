@@ -1,4 +1,4 @@
-"""The names of a run directory's files and folders (DESIGN §4.4).
+"""The names of a run directory's files and folders (docs/formats.md §2).
 
     <run>/
       config.json       the resolved config, version, git SHA, prompt hashes (the run's identity)

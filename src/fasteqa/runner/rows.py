@@ -59,7 +59,7 @@ def _base_row(task: EpisodeJob) -> dict[str, Any]:
 def build_row(
     task: EpisodeJob, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
 ) -> dict[str, Any]:
-    """The results.jsonl row of a finished episode (keys of DESIGN §4.4 plus a few more)."""
+    """The results.jsonl row of a finished episode (keys of docs/formats.md §2 plus a few more)."""
     q = task.question
     prediction = result.answer.answer
     # ``steps`` counts the exploration steps the budget limits (the agent's own count): not the

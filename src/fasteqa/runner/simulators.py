@@ -1,4 +1,4 @@
-"""Which simulator runs a benchmark's scenes, and where the agent starts in it (issue 8).
+"""Which simulator runs a benchmark's scenes, and where the agent starts in it.
 
 Procedural benchmarks run in the procedural houses; the HM3D benchmarks (HM-EQA, MT-HM3D,
 EXPRESS-Bench, A-EQA, OpenEQA) run in habitat-sim (``fasteqa.sim.habitat``) on an HM3D folder.

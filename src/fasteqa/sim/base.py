@@ -2,7 +2,7 @@
 
 A simulator knows a scene and the agent's pose in it; it knows nothing about questions. The agent
 moves on the floor (x, y, yaw); the camera sits at ``camera.height_m`` above the floor, pitched by
-``camera.tilt_deg``. Frames and units follow DESIGN §4.1 (z-up world, OpenCV camera, metres).
+``camera.tilt_deg``. Frames and units follow docs/formats.md §1 (z-up world, OpenCV camera, metres).
 """
 
 from __future__ import annotations

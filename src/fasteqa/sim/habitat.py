@@ -1,4 +1,4 @@
-"""The habitat-sim backend: HM3D scenes behind the ``Simulator`` protocol (DESIGN §2, §4.1).
+"""The habitat-sim backend: HM3D scenes behind the ``Simulator`` protocol (docs/formats.md §1).
 
 habitat-sim is imported lazily (``conda install habitat-sim -c conda-forge -c aihabitat``); all
 frame conversions live in ``habitat_frames``, HM3D semantics in ``habitat_semantics`` and the HM3D

@@ -2,7 +2,7 @@
 start-pose formats. No habitat-sim import: everything here is numpy and is tested on its own.
 
 Habitat (and HM3D) is y-up: x right, y up, and an agent at the identity rotation faces -z. Our world
-(DESIGN §4.1) is z-up with yaw about +z, 0 = +x. The mapping used throughout is
+(docs/formats.md §1) is z-up with yaw about +z, 0 = +x. The mapping used throughout is
 
     world = (x_h, -z_h, y_h)        i.e.  x = x_h,  y = -z_h,  z = y_h
 
