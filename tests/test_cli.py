@@ -111,7 +111,10 @@ def test_keyboard_interrupt_exits_130(monkeypatch, capsys):
 
 def test_config_precedence_preset_file_flags_set(tmp_path):
     cfg = tmp_path / "c.json"
-    cfg.write_text(json.dumps({"agent": {"memory": {"k": 4, "lam": 0.5}}, "seed": 3}))
+    # The file assigns the roles the lexical backend cannot serve, so --perception lexical is valid.
+    others = {r: "semantic" for r in ("room_classifier", "target_relevance", "question_relevance")}
+    others.update(room_heatmap="semantic", reasoner="semantic")
+    cfg.write_text(json.dumps({"agent": {"memory": {"k": 4, "lam": 0.5}}, "seed": 3, "perception": others}))
     args = build_parser().parse_args(
         [
             "eval",
@@ -137,12 +140,40 @@ def test_config_precedence_preset_file_flags_set(tmp_path):
     assert config.agent.memory.k == 4 and config.agent.memory.lam == 0.9  # file over preset, --set over file
     assert config.policy == "fbe" and config.seed == 9
     assert config.perception.parser == "lexical" and config.perception.judge == "lexical"
-    assert config.perception.reasoner == "semantic"  # lexical cannot serve it: unchanged
+    assert config.perception.reasoner == "semantic"  # assigned explicitly by the file
+    assert config.perception.oracle_roles == tuple(others)
     assert parse_overrides(["a.b=[1, 2]", "c=true", "d=gpt-4o"]) == {"a.b": [1, 2], "c": True, "d": "gpt-4o"}
     with pytest.raises(ConfigError, match="perception backend"):
         resolve_config(
             build_parser().parse_args(["eval", "--benchmark", "b", "--out", "o", "--perception", "x"])
         )
+
+
+def test_perception_flag_serves_every_role_or_names_the_ones_it_cannot():
+    def resolve(*extra):
+        argv = ["eval", "--benchmark", "b", "--out", "o", *extra]
+        return resolve_config(build_parser().parse_args(argv))
+
+    with pytest.raises(
+        ConfigError,
+        match=r"--perception openai cannot serve the role\(s\) target_relevance, "
+        r"room_heatmap: assign each explicitly, e\.g\. --set perception\.target_relevance=hf",
+    ):
+        resolve("--perception", "openai")
+    config = resolve(
+        "--perception",
+        "openai",
+        "--set",
+        "perception.target_relevance=hf",
+        "--set",
+        "perception.room_heatmap=semantic",
+    )
+    roles = ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
+    assert all(getattr(config.perception, r) == "openai" for r in roles)
+    assert config.perception.oracle_roles == ("room_heatmap",)  # chosen explicitly, and reported
+    from fasteqa.perception.base import ROLES
+
+    assert resolve("--perception", "semantic").perception.oracle_roles == ROLES
 
 
 def test_parse_prints_targets_rooms_and_type(capsys):
@@ -237,8 +268,16 @@ def test_demo_small(tmp_path, capsys):
     text = capsys.readouterr().out
     assert text.count("    answer ") == 2 and "success rate" in text
     assert (out / "report.html").exists() and (out / "benchmark.jsonl").exists()
-    cats = {r["category"] for r in rundir.read_results(out / "results.jsonl")}
-    assert len(cats) == 2  # different categories
+    rows = rundir.read_results(out / "results.jsonl")
+    assert len({r["category"] for r in rows}) == 2  # different categories
+    # The demo runs on the semantic backend: an oracle run, said in every place a number is reported.
+    from fasteqa.perception.base import ROLES
+
+    assert all(r["oracle_roles"] == list(ROLES) for r in rows)
+    assert json.loads((out / "summary.json").read_text())["oracle_roles"] == list(ROLES)
+    assert json.loads((out / "config.json").read_text())["oracle_roles"] == list(ROLES)
+    assert "ORACLE RUN: ground truth served parser, room_classifier" in text
+    assert "id='oracle-badge' class='badge bad'>ORACLE RUN" in (out / "report.html").read_text()
 
 
 def _cli(out: Path, bench: Path) -> subprocess.Popen:

@@ -248,6 +248,7 @@ def write_benchmark(path: Path, questions: list[Question]) -> str:
 @dataclass(frozen=True)
 class FakePerceptionConfig:
     judge: str = "fake-judge"
+    oracle_roles: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -333,10 +334,11 @@ def test_run_directory_rows_and_summary(tmp_path):
     assert ok["tokens"]["total"] == 12 * frames
     assert set(ok["step_time_s"]) == {"total", "render", "mapping", "planning", "perception", "reasoning"}
     assert ok["step_time_s"]["render"] == pytest.approx(0.001 * frames)
+    assert ok["oracle_roles"] == []  # the fake perception config names no oracle role
     open_row = by_id["q004"]
     assert open_row["correct"] is None and open_row["llm_score"] == 5  # judged by the judge role
     summary = json.loads((run / "summary.json").read_text())
-    assert summary["n_episodes"] == 5 and summary["n_errors"] == 1
+    assert summary["n_episodes"] == 5 and summary["n_errors"] == 1 and summary["oracle_roles"] == []
     mc = [r for r in rows if r["choices"]]
     assert summary["success_rate"] == pytest.approx(100 * sum(bool(r["correct"]) for r in mc) / len(mc))
     # Every episode folder has its report, step log, maps, views and animation.

@@ -135,7 +135,8 @@ def run_config(
     benchmark: str, config: FastEQAConfig, simulator: SimulatorChoice | None = None
 ) -> dict[str, Any]:
     """What config.json holds: the run's identity (benchmark, resolved config, simulator kind) and
-    provenance (the HM3D folder, version, git SHA, prompt hashes)."""
+    provenance (the HM3D folder, version, git SHA, prompt hashes) and the oracle roles (served by
+    the simulator's ground truth)."""
     sim = simulator or SimulatorChoice()
     try:
         from fasteqa.perception.prompts import prompt_hashes
@@ -151,6 +152,7 @@ def run_config(
         "fasteqa_version": __version__,
         "git_sha": rundir.git_sha(),
         "prompt_hashes": hashes,
+        "oracle_roles": list(config.perception.oracle_roles),
         "created_utc": rundir.utc_now(),
     }
 

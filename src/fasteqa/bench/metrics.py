@@ -267,6 +267,8 @@ def summarize(
         "tokens": sum(t for t in tokens if isinstance(t, (int, float)))
         if any(isinstance(t, (int, float)) for t in tokens)
         else _sum_counts(tokens) or None,
+        # Roles served by the simulator's ground truth in any episode: a run with any is an oracle run.
+        "oracle_roles": list(dict.fromkeys(role for r in rows for role in r.get("oracle_roles") or ())),
     }
 
 

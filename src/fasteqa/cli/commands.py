@@ -61,13 +61,22 @@ def _print_summary(summary: dict[str, Any], out_dir: Path) -> None:
     echo(
         f"episodes {summary.get('n_episodes')}  errors {summary.get('n_errors')}  "
         f"success rate {pct('success_rate')}  LLM-Match {pct('llm_match')}  LLM score {pct('llm_score')}  "
-        f"E_path {pct('e_path')}"
+        f"E_path {pct('e_path')}  {oracle_label(summary.get('oracle_roles'))}"
     )
     t = summary.get("mean_step_time_s")
     if t is not None:
         echo(f"mean step time {t:.3f} s")
     echo(f"report: {out_dir / rundir.REPORT_HTML}")
     log.info("summary: %s", json.dumps(summary, default=str))
+
+
+def oracle_label(oracle_roles: Any) -> str:
+    """How a summary line says whether ground truth served any role."""
+    if oracle_roles is None:
+        return "(oracle roles not recorded)"
+    if not oracle_roles:
+        return "no oracle role"
+    return f"ORACLE RUN: ground truth served {', '.join(oracle_roles)}"
 
 
 def _command_line(args: argparse.Namespace) -> str:

@@ -54,6 +54,7 @@ def resolve_config(args: argparse.Namespace) -> Any:
     from fasteqa.config import FastEQAConfig
 
     config = get_preset(args.preset)
+    explicit: set[str] = set()  # perception roles the user assigned by name (--config, --set)
     if getattr(args, "config", None):
         path = Path(args.config)
         try:
@@ -65,24 +66,41 @@ def resolve_config(args: argparse.Namespace) -> Any:
         if not isinstance(data, dict):
             raise ConfigError(f"{path}: expected a JSON object")
         config = FastEQAConfig.from_dict(_deep_merge(config.to_dict(), data))
+        if isinstance(data.get("perception"), dict):
+            explicit |= set(data["perception"])
     flags: dict[str, Any] = {}
     if getattr(args, "policy", None):
         flags["policy"] = args.policy
     if getattr(args, "seed", None) is not None and hasattr(args, "preset"):
         flags["seed"] = args.seed
+    overrides = parse_overrides(getattr(args, "overrides", []))
+    explicit |= {k.split(".", 1)[1] for k in overrides if k.startswith("perception.")}
     if getattr(args, "perception", None):
-        flags.update(perception_overrides(args.perception))
-    flags.update(parse_overrides(getattr(args, "overrides", [])))
+        flags.update(perception_overrides(args.perception, explicit))
+    flags.update(overrides)
     return config.with_overrides(flags) if flags else config
 
 
-def perception_overrides(backend: str) -> dict[str, str]:
-    """``perception.<role>`` = backend for every role ``backend`` can serve."""
+def perception_overrides(backend: str, explicit: set[str] | frozenset[str] = frozenset()) -> dict[str, str]:
+    """``perception.<role>`` = ``backend`` for every role it can serve (``--perception``; like every
+    flag it overrides --config and is overridden by --set). A role the backend cannot serve must
+    be assigned explicitly (``explicit``: roles named by --config or --set), so that no role
+    silently stays on the ground-truth backend; ConfigError naming it otherwise."""
     from fasteqa.cli.choices import perception_backends
     from fasteqa.config import check_choice
+    from fasteqa.perception.base import ROLES
 
     backends = perception_backends()
     check_choice("perception backend", backend, tuple(backends))
+    missing = [r for r in ROLES if r not in backends[backend] and r not in explicit]
+    if missing:
+        can = {r: [b for b, roles in backends.items() if r in roles] for r in missing}
+        options = "; ".join(f"{r}: {', '.join(can[r])}" for r in missing)
+        example = f"--set perception.{missing[0]}={can[missing[0]][-1]}"
+        raise ConfigError(
+            f"--perception {backend} cannot serve the role(s) {', '.join(missing)}: assign each "
+            f"explicitly, e.g. {example} (backends that can: {options})"
+        )
     return {f"perception.{role}": backend for role in backends[backend]}
 
 

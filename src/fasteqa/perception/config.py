@@ -189,6 +189,12 @@ class PerceptionConfig:
         return None if cls is None else cls()
 
     @property
+    def oracle_roles(self) -> tuple[str, ...]:
+        """The roles served by a backend that reads the simulator's ground truth (``semantic``),
+        in role order; () for a run whose every role is served by a model or a lexical rule."""
+        return tuple(role for role in ROLES if BACKENDS.get(getattr(self, role)).oracle)
+
+    @property
     def backends(self) -> tuple[str, ...]:
         """The distinct backends this config uses, in role order."""
         out: list[str] = []

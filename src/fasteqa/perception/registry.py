@@ -51,6 +51,9 @@ class BackendSpec:
     help: str = ""
     cached: bool = False
     """Whether it gets a response cache under ``perception.cache_dir/<name>`` (model backends)."""
+    oracle: bool = False
+    """Whether it reads the simulator's ground truth: every role it serves is an *oracle role*,
+    listed in config.json, rows, summary.json, the report header and the CLI summary line."""
 
 
 BACKENDS: Registry[BackendSpec] = Registry("perception backend")
@@ -64,6 +67,7 @@ def register_backend(
     help: str = "",
     cached: bool = False,
     replace: bool = False,
+    oracle: bool = False,
 ) -> BackendSpec:
     """Add a perception backend; ConfigError for roles outside ``base.ROLES``."""
     roles = tuple(roles)
@@ -74,7 +78,7 @@ def register_backend(
         )
     if config is not None and ":" not in config:
         raise ConfigError(f"perception backend {name!r}: config must be 'module:Class', got {config!r}")
-    return BACKENDS.register(BackendSpec(name, target, roles, config, help, cached), replace=replace)
+    return BACKENDS.register(BackendSpec(name, target, roles, config, help, cached, oracle), replace=replace)
 
 
 def backends_for_role(role: str) -> tuple[str, ...]:
@@ -102,7 +106,8 @@ register_backend(
     "fasteqa.perception.semantic:SemanticBackend",
     ROLES,
     "fasteqa.perception.config:SemanticConfig",
-    "ground truth from the simulator's label images (no model)",
+    "ground truth from the simulator's label images (no model): an oracle",
+    oracle=True,
 )
 register_backend(
     "lexical",

@@ -68,6 +68,19 @@ def badge(correct: Any, llm_score: Any = None) -> str:
     return "<span class='badge na'>n/a</span>"
 
 
+def oracle_badge(oracle_roles: Any) -> str:
+    """The run report's provenance badge: which roles the simulator's ground truth served."""
+    if oracle_roles is None:
+        return "<p><span id='oracle-badge' class='badge na'>oracle roles not recorded</span></p>"
+    if not oracle_roles:
+        return "<p><span id='oracle-badge' class='badge ok'>no oracle role</span></p>"
+    roles = ", ".join(escape(str(r)) for r in oracle_roles)
+    return (
+        f"<p><span id='oracle-badge' class='badge bad'>ORACLE RUN</span> "
+        f"ground truth (the semantic backend) served: {roles}</p>"
+    )
+
+
 def kv_table(rows: Sequence[tuple[str, Any]], cls: str = "kv") -> str:
     """Two-column table; values escaped."""
     body = "".join(

@@ -94,6 +94,7 @@ def run_html(
     ]
     body = [
         "<h1>fasteqa run report</h1>",
+        H.oracle_badge(summary.get("oracle_roles", cfg.get("oracle_roles"))),
         H.kv_table(head),
         "<h2>Summary</h2>",
         f"<div id='summary'>{H.kv_table(metrics)}</div>",

@@ -53,6 +53,7 @@ def _base_row(task: EpisodeJob) -> dict[str, Any]:
         "gt_path_length_m": q.gt_path_length_m,
         "evidence": list(q.evidence),
         "episode_dir": None if task.episode_dir is None else f"episodes/{Path(task.episode_dir).name}",
+        "oracle_roles": list(task.config.perception.oracle_roles),
     }
 
 
