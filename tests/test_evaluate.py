@@ -31,6 +31,7 @@ from fasteqa.perception.base import Usage
 from fasteqa.progress import Progress
 from fasteqa.records import AnswerResult, EpisodeResult, MemoryItem, StepRecord
 from fasteqa.report import EPISODE_REPORT, RUN_REPORT
+from fasteqa.rundir import episode_dir_name
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, Pose, Question, SceneMetadata, Target
 
 TESTS = Path(__file__).resolve().parent
@@ -324,7 +325,7 @@ def test_run_directory_rows_and_summary(tmp_path):
     by_id = {r["question_id"]: r for r in rows}
     boom = by_id["q001-boom"]
     assert boom["error"].startswith("RuntimeError: simulated failure") and boom["correct"] is False
-    assert (run / "episodes" / "q001-boom" / "error.txt").exists()
+    assert (run / "episodes" / episode_dir_name("q001-boom", 0) / "error.txt").exists()
     ok = by_id["q000"]
     frames = 2 + _h("q000:0") % 4
     assert ok["error"] is None and ok["frames"] == frames and ok["steps"] == frames - 1  # spin not counted
@@ -340,7 +341,7 @@ def test_run_directory_rows_and_summary(tmp_path):
     mc = [r for r in rows if r["choices"]]
     assert summary["success_rate"] == pytest.approx(100 * sum(bool(r["correct"]) for r in mc) / len(mc))
     # Every episode folder has its report, step log, maps, views and animation.
-    ep = run / "episodes" / "q000"
+    ep = run / "episodes" / episode_dir_name("q000", 0)
     for name in (
         "episode.html",
         "episode.json",
@@ -356,7 +357,7 @@ def test_run_directory_rows_and_summary(tmp_path):
 def test_reports_are_drawn_only_by_the_drawers_the_caller_names(tmp_path):
     qs = make_questions(2)
     plain = run_evaluation("b", tmp_path / "plain", CHEAP, EvalOptions(components=FAKE), questions=qs)
-    ep = tmp_path / "plain" / "episodes" / "q000"
+    ep = tmp_path / "plain" / "episodes" / episode_dir_name("q000", 0)
     assert (ep / "episode.json").exists() and (ep / "maps.npz").exists() and (ep / "views").is_dir()
     assert not (ep / "episode.html").exists() and not (ep / "topdown").exists()
     assert not (tmp_path / "plain" / "report.html").exists() and plain.summary["n_episodes"] == 2
@@ -365,7 +366,7 @@ def test_reports_are_drawn_only_by_the_drawers_the_caller_names(tmp_path):
     drawn = EvalOptions(components=FAKE, episode_report=EPISODE_REPORT, run_report=RUN_REPORT)
     run_evaluation("b", tmp_path / "drawn", CHEAP, drawn, questions=qs)
     assert (tmp_path / "drawn" / "report.html").exists()
-    assert (tmp_path / "drawn" / "episodes" / "q000" / "episode.html").exists()
+    assert (tmp_path / "drawn" / "episodes" / episode_dir_name("q000", 0) / "episode.html").exists()
     # report=False keeps report.html out even with a drawer named (benchmarks/agent_acceptance.py).
     quiet = dataclasses.replace(drawn, report=False, record=False)
     run_evaluation("b", tmp_path / "data", CHEAP, quiet, questions=qs)

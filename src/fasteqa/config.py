@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import math
+import types
+import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -129,6 +132,71 @@ class FastEQAConfig:
         return FastEQAConfig.from_dict(data)
 
 
+def _hints(cls: type) -> dict[str, Any]:
+    try:
+        return typing.get_type_hints(cls)
+    except Exception:  # noqa: BLE001 - an annotation that cannot be resolved is not checked
+        return {}
+
+
+def _type_name(hint: Any) -> str:
+    if hint is type(None):
+        return "null"
+    if isinstance(hint, type):
+        return {"int": "an integer", "float": "a number", "str": "a string", "bool": "true or false"}.get(
+            hint.__name__, hint.__name__
+        )
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_type_name(a) for a in typing.get_args(hint))
+    if origin is tuple:
+        return "a list"
+    return str(hint)
+
+
+def _matches(value: Any, hint: Any) -> bool:
+    """Whether a JSON value fits a field annotation (unknown annotations are accepted)."""
+    if hint is Any or hint is object:
+        return True
+    if hint is type(None):
+        return value is None
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_matches(value, a) for a in typing.get_args(hint))
+    if origin is typing.Literal:
+        return value in typing.get_args(hint)
+    if origin is tuple or hint is tuple:
+        if not isinstance(value, (list, tuple)):
+            return False
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_matches(v, args[0]) for v in value)
+        if args:
+            return len(args) == len(value) and all(_matches(v, a) for v, a in zip(value, args, strict=True))
+        return True
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
+        return isinstance(value, (hint, Mapping))
+    return True
+
+
+def _non_finite(value: Any) -> bool:
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, Mapping):
+        return any(_non_finite(v) for v in value.values())
+    if isinstance(value, (list, tuple)):
+        return any(_non_finite(v) for v in value)
+    return False
+
+
 def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) -> Any:
     if not isinstance(data, Mapping):
         raise ConfigError(f"config section {prefix or '<root>'!r} must be a mapping, got {data!r}")
@@ -136,15 +204,29 @@ def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) ->
     unknown = sorted(set(data) - names)
     if unknown:
         raise ConfigError(f"unknown config key {prefix + unknown[0]!r}; valid: {', '.join(sorted(names))}")
+    hints = _hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
         if f.name not in data:
             continue
         value, sub_default = data[f.name], getattr(default, f.name)
-        if dataclasses.is_dataclass(sub_default) and isinstance(value, Mapping):
-            value = _from_dict(type(sub_default), value, sub_default, prefix + f.name + ".")
-        elif isinstance(sub_default, tuple) and isinstance(value, list):
-            value = tuple(value)
+        key = prefix + f.name
+        if not (dataclasses.is_dataclass(sub_default) and isinstance(value, Mapping)) and _non_finite(value):
+            raise ConfigError(f"{key} must be a finite number, got {value!r}")
+        if dataclasses.is_dataclass(sub_default):
+            if isinstance(value, Mapping):
+                value = _from_dict(type(sub_default), value, sub_default, key + ".")
+            elif not isinstance(value, type(sub_default)):
+                raise ConfigError(
+                    f"{key} is a config section and cannot be replaced by {value!r}; set its keys "
+                    f"instead (e.g. {key}.{dataclasses.fields(sub_default)[0].name}=...)"
+                )
+        else:
+            hint = hints.get(f.name, Any)
+            if not _matches(value, hint):
+                raise ConfigError(f"{key} must be {_type_name(hint)}, got {value!r}")
+            if isinstance(sub_default, tuple) and isinstance(value, list):
+                value = tuple(value)
         kwargs[f.name] = value
     try:
         return cls(**kwargs)

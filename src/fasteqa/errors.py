@@ -23,7 +23,38 @@ class BackendNotInstalled(FastEQAError, ImportError):
 
 
 class ModelResponseError(FastEQAError):
-    """A model backend failed, timed out or returned output that could not be used."""
+    """A model backend failed, timed out or returned output that could not be used.
+
+    ``role``, ``model``, ``server`` and ``kind`` (``timeout``, ``connection``, ``http 500``,
+    ``malformed``, ``html``, ``empty``, ``refusal``, ...) say which call failed and how, when
+    the backend knows (the runner's circuit breaker compares role and kind)."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        role: str | None = None,
+        model: str | None = None,
+        server: str | None = None,
+        kind: str | None = None,
+    ):
+        super().__init__(message)
+        self.role, self.model, self.server, self.kind = role, model, server, kind
+
+    def __reduce__(self):
+        return _model_error, (str(self), self.role, self.model, self.server, self.kind)
+
+
+def _model_error(message, role, model, server, kind) -> ModelResponseError:
+    return ModelResponseError(message, role=role, model=model, server=server, kind=kind)
+
+
+class Interrupted(KeyboardInterrupt):
+    """The command was asked to stop by a signal (SIGINT or SIGTERM); ``signum`` says which."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
 
 
 class SceneError(FastEQAError):

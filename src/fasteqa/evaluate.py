@@ -20,6 +20,8 @@ collects. Neither imports the reports: the caller names the functions that draw 
 
 from __future__ import annotations
 
+import contextlib
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -28,7 +30,7 @@ from typing import Any
 
 from fasteqa import __version__, rundir
 from fasteqa.config import FastEQAConfig, check_choice
-from fasteqa.errors import ConfigError
+from fasteqa.errors import ConfigError, ModelResponseError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
@@ -36,6 +38,7 @@ from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, trial_seed
 from fasteqa.runner.rows import error_row
 from fasteqa.runner.simulators import SimulatorChoice, check_scenes
 from fasteqa.runner.worker import release_cached, run_episode
+from fasteqa.scrub import register_config
 from fasteqa.types import Question
 
 JUDGE_CACHE = "judge_cache.jsonl"
@@ -76,6 +79,14 @@ class EvalOptions:
     components: str = DEFAULT_COMPONENTS
     """"module:function" returning the ``Components`` that build simulator, perception and agent
     in a worker (another simulator backend, or a test double)."""
+    keep_errors: bool = False
+    """Keep the rows of episodes that ended in error (False: they are run again on a rerun)."""
+    max_model_errors: int = 3
+    """Stop the run after this many consecutive episodes failed with the same model error (same
+    role and kind of failure); 0: never stop."""
+    preflight: bool = True
+    """Before the first episode, check that every model endpoint the config uses answers a minimal
+    request (and that its key variable is set)."""
 
     def __post_init__(self) -> None:
         if self.limit is not None and (
@@ -90,6 +101,12 @@ class EvalOptions:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ConfigError(f"workers must be an integer >= 1, got {self.workers!r}")
         check_choice("executor", self.executor, EXECUTORS)
+        if (
+            isinstance(self.max_model_errors, bool)
+            or not isinstance(self.max_model_errors, int)
+            or self.max_model_errors < 0
+        ):
+            raise ConfigError(f"max_model_errors must be an integer >= 0, got {self.max_model_errors!r}")
         for name in ("components", "episode_report", "run_report"):
             value = getattr(self, name)
             if value is not None and ":" not in value:
@@ -132,11 +149,16 @@ def select_questions(
 
 
 def run_config(
-    benchmark: str, config: FastEQAConfig, simulator: SimulatorChoice | None = None
+    benchmark: str,
+    config: FastEQAConfig,
+    simulator: SimulatorChoice | None = None,
+    questions: Sequence[Question] | None = None,
 ) -> dict[str, Any]:
-    """What config.json holds: the run's identity (benchmark, resolved config, simulator kind) and
-    provenance (the HM3D folder, version, git SHA, prompt hashes)."""
+    """What config.json holds: the run's identity (the benchmark's content hash, resolved config,
+    simulator kind) and provenance (the benchmark spec and resolved path, the HM3D folder,
+    version, git SHA, prompt hashes)."""
     sim = simulator or SimulatorChoice()
+    sha, path = rundir.benchmark_identity(benchmark, questions)
     try:
         from fasteqa.perception.prompts import prompt_hashes
 
@@ -145,6 +167,8 @@ def run_config(
         hashes = None
     return {
         "benchmark": benchmark,
+        "benchmark_sha256": sha,
+        "benchmark_path": path,
         "config": config.to_dict(),
         "simulator": sim.kind,
         "hm3d_root": sim.hm3d_root,
@@ -188,7 +212,7 @@ def plan_evaluation(
     conflict, done = None, set()
     saved = rundir.read_config(out)
     if saved is not None:
-        conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator))
+        conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator, questions))
         if conflict is None:
             done = {rundir.row_key(r) for r in rundir.read_results(out / rundir.RESULTS_JSONL)} & wanted
     return EvalPlan(len(selected), len(wanted), len(done), conflict)
@@ -216,14 +240,44 @@ def run_evaluation(
     sim = simulator or SimulatorChoice()
     t0 = time.perf_counter()
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a run directory")
     if questions is None:
         from fasteqa.bench import load_benchmark
 
         questions = load_benchmark(benchmark)
+    if not questions:
+        raise ConfigError(f"benchmark {benchmark} holds no questions")
     selected = select_questions(questions, opts.limit, opts.shard)
+    if not selected:
+        raise ConfigError(f"--shard {opts.shard[0]}/{opts.shard[1]} selects no question of {benchmark}")
     check_scenes(sim, selected)
+    register_config(config)
+    with rundir.RunLock(out):
+        return _run_locked(benchmark, out, config, opts, progress, questions, selected, sim, t0)
+
+
+class CircuitOpen(ModelResponseError):
+    """The run was stopped because consecutive episodes failed with the same model error."""
+
+
+def _run_locked(
+    benchmark: str,
+    out: Path,
+    config: FastEQAConfig,
+    opts: EvalOptions,
+    progress: Progress | None,
+    questions: Sequence[Question],
+    selected: Sequence[Question],
+    sim: SimulatorChoice,
+    t0: float,
+) -> EvalOutcome:
     done_rows = rundir.prepare(
-        out, run_config(benchmark, config, sim), force=opts.force, must_exist=opts.resume
+        out,
+        run_config(benchmark, config, sim, questions),
+        force=opts.force,
+        must_exist=opts.resume,
+        keep_errors=opts.keep_errors,
     )
     done = {rundir.row_key(r) for r in done_rows}
     tasks = _episode_tasks(out, config, opts, sim, selected, done)
@@ -234,6 +288,10 @@ def run_evaluation(
             f"resuming {out}: {len(selected) * opts.trials - len(tasks)} episodes already done, "
             f"{len(tasks)} to run"
         )
+    if tasks and opts.preflight:
+        preflight(config)
+
+    streak: list[tuple[Any, ...]] = []
 
     with rundir.ResultsWriter(out / rundir.RESULTS_JSONL) as writer:
 
@@ -245,6 +303,7 @@ def run_evaluation(
                 row.get("error"),
                 detail=f"{row.get('steps')} steps" if not row.get("error") else row["error"][:80],
             )
+            _check_streak(streak, row, opts.max_model_errors)
 
         def on_failure(task: EpisodeJob, exc: BaseException) -> None:
             on_result(task, error_row(task, exc))
@@ -252,6 +311,13 @@ def run_evaluation(
         executor = make_executor(opts.executor, opts.workers, opts.ray_address)
         try:
             executor.run(tasks, run_episode, on_result, on_failure, on_step=prog.step)
+        except BaseException:
+            # Stopped (a signal, the circuit breaker): the finished rows are in results.jsonl;
+            # the summary (not the report: it can take a while) is written before leaving.
+            prog.close()
+            with contextlib.suppress(Exception):
+                finalize(out)
+            raise
         finally:
             prog.close()
             if isinstance(executor, SerialExecutor):
@@ -260,6 +326,69 @@ def run_evaluation(
     writer = load_target(opts.run_report) if opts.report and opts.run_report else None
     rows, summary = finalize(out, write_report=writer)
     return EvalOutcome(out, rows, summary, len(tasks), len(done), time.perf_counter() - t0)
+
+
+def _check_streak(streak: list[tuple[Any, ...]], row: dict, limit: int) -> None:
+    """The circuit breaker: raise ``CircuitOpen`` once ``limit`` consecutive rows failed with the
+    same model error (role and kind)."""
+    err = row.get("model_error")
+    if not limit or not row.get("error") or not isinstance(err, dict):
+        streak.clear()
+        return
+    sig = (err.get("role"), err.get("kind"), err.get("model"), err.get("server"))
+    if streak and streak[-1] != sig:
+        streak.clear()
+    streak.append(sig)
+    if len(streak) >= limit:
+        raise CircuitOpen(
+            f"stopped after {len(streak)} consecutive episodes failed with the same {err.get('role')} "
+            f"model error: {row['error'][:300]}",
+            role=err.get("role"),
+            model=err.get("model"),
+            server=err.get("server"),
+            kind=err.get("kind"),
+        )
+
+
+def preflight(config: Any) -> None:
+    """Check every model endpoint ``config`` uses before the first episode: the key variable is
+    set (for the OpenAI API) and the server answers a minimal request. Raises
+    ``ModelResponseError`` (one line naming the roles, the model and the server) otherwise."""
+    perception = getattr(config, "perception", None)
+    settings = getattr(perception, "openai", None)
+    try:
+        from fasteqa.perception.base import ROLES
+    except ImportError:
+        return
+    roles = [r for r in ROLES if getattr(perception, r, None) == "openai"]
+    if not roles or settings is None:
+        return
+    import dataclasses as dc
+
+    from fasteqa.perception.openai_chat import ChatClient
+
+    names = ", ".join(roles)
+    if settings.base_url is None and not os.environ.get(settings.api_key_env):
+        raise ConfigError(
+            f"environment variable {settings.api_key_env} holds no API key (needed by the openai "
+            f"backend for {names})"
+        )
+    quick = dc.replace(
+        settings, timeout_s=min(settings.timeout_s, 15.0), max_retries=min(settings.max_retries, 1)
+    )
+    client = ChatClient(quick)
+    try:
+        client.chat("preflight", [{"role": "user", "content": "Reply with the word OK."}], max_tokens=1)
+    except ModelResponseError as e:
+        raise ModelResponseError(
+            f"pre-flight check failed for the openai backend ({names}): {e}",
+            role=roles[0],
+            model=e.model,
+            server=e.server,
+            kind=e.kind,
+        ) from e
+    except ConfigError as e:
+        raise ConfigError(f"pre-flight check failed for the openai backend ({names}): {e}") from e
 
 
 def _episode_tasks(

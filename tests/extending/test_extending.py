@@ -10,13 +10,17 @@ import subprocess
 import sys
 from pathlib import Path
 
+from fasteqa.rundir import episode_dir_name
+
 HERE = Path(__file__).parent
 PLUGINS = "toy_world,toy_perception,toy_policy,toy_questions"
 
 
 def fasteqa(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, FASTEQA_PLUGINS=PLUGINS)
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), env.get("PYTHONPATH", "")])
+    # Absolute entries: the command runs in another directory.
+    inherited = [os.path.abspath(p) for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join([str(HERE), *inherited])
     return subprocess.run(
         [sys.executable, "-m", "fasteqa.cli", *args],
         cwd=cwd,
@@ -54,7 +58,7 @@ def test_toy_members_run_through_fasteqa_eval(tmp_path):
     assert [r["correct"] for r in rows] == [True, False]
     for r in rows:
         assert 1 <= r["steps"] <= 6
-    episode = json.loads((out / "episodes" / "toyq-1" / "episode.json").read_text())
+    episode = json.loads((out / "episodes" / episode_dir_name("toyq-1", 0) / "episode.json").read_text())
     kinds = {s["step_type"] for s in episode["steps"]}
     assert kinds & {"toy-turn", "toy-step"}  # the toy policy drove the episode
     assert episode["scene"]["scene_id"] == "toyworld:abc"

@@ -251,7 +251,8 @@ def test_timeout_surfaces_as_model_response_error(server):
     server.default = lambda body: Reply("Yes", sleep_s=0.6)
     b = make(server, timeout_s=0.1, max_retries=1)
     t0 = time.perf_counter()
-    with pytest.raises(ModelResponseError, match="Timeout") as info:
+    want = r"question_relevance.*fake-vlm.*127.0.0.1.*\(timeout\)"
+    with pytest.raises(ModelResponseError, match=want) as info:
         b.p_yes(obs(), "q?")
     assert isinstance(info.value.__cause__, openai.APITimeoutError)
     assert time.perf_counter() - t0 < 2.5

@@ -11,6 +11,7 @@ from fasteqa import rundir
 from fasteqa.bench.metrics import summarize
 from fasteqa.records import AnswerResult, EpisodeResult, MemoryItem, StepRecord
 from fasteqa.report.episode_page import draw_episode
+from fasteqa.rundir import episode_dir_name
 from fasteqa.rundir.recorder import EpisodeRecorder
 from fasteqa.types import (
     ObjectInfo,
@@ -124,7 +125,7 @@ def record_episode(folder: Path, question: Question, n_steps: int = 4, answer: s
         "model_calls": {"reasoner": 2, "parser": 1},
         "tokens": {"prompt": 100, "completion": 20, "total": 120},
         "error": None,
-        "episode_dir": f"episodes/{folder.name}",
+        "episode_dir": folder.relative_to(folder.parent.parent.parent).as_posix(),
     }
     rec.finish(row, draw=draw_episode)
     return row
@@ -143,9 +144,9 @@ def make_run_dir(tmp_path: Path) -> Path:
     )
     q3 = Question("q-3", "procedural:1", "What is on the sofa?", None, "a cushion", category="identification")
     rows = [
-        record_episode(run / "episodes" / "q-1", q1, answer="B"),
-        record_episode(run / "episodes" / "q-2", q2, answer="A"),
-        record_episode(run / "episodes" / "q-3", q3, answer=EVIL),
+        record_episode(run / "episodes" / episode_dir_name("q-1", 0), q1, answer="B"),
+        record_episode(run / "episodes" / episode_dir_name("q-2", 0), q2, answer="A"),
+        record_episode(run / "episodes" / episode_dir_name("q-3", 0), q3, answer=EVIL),
     ]
     rows.append(
         {

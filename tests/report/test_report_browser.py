@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 from report_fixtures import EVIL
 
+from fasteqa.rundir import episode_dir_name
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
 pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="chromium / chromedriver not installed")
@@ -83,7 +85,7 @@ def test_episode_report_renders_and_slider_works(browser, run_dir: Path):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
 
-    browser.get((run_dir / "episodes" / "q-3" / "episode.html").as_uri())
+    browser.get((run_dir / "episodes" / episode_dir_name("q-3", 0) / "episode.html").as_uri())
     assert browser.execute_script("return window.__pwned === undefined")
     body = browser.find_element(By.TAG_NAME, "body").text
     assert EVIL in body and "Memory per target" in body and "stop decision" in body

@@ -90,7 +90,7 @@ def _line_of(text: str, index: int) -> int:
 def read_json_list(path: Path) -> list[tuple[int, Any]]:
     """Parse a top-level JSON array; return (line where each element starts, element)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError as e:
         raise DataFormatError(f"not UTF-8 text: {e}", str(path)) from e
     decoder = json.JSONDecoder()

@@ -19,6 +19,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from fasteqa.errors import ConfigError, DataFormatError, ModelResponseError
 from fasteqa.perception.base import Judge
+from fasteqa.scrub import scrub as scrub_text
 
 REQUIRED_PLACEHOLDERS = ("question", "answer", "prediction")
 OPTIONAL_PLACEHOLDERS = ("extra_answers",)
@@ -93,7 +94,7 @@ class JudgeCache:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with self.path.open("a", encoding="utf-8") as f:
                 f.write(
-                    json.dumps(
+                    scrub_text(json.dumps(
                         {
                             "key": k,
                             "score": score,
@@ -102,7 +103,7 @@ class JudgeCache:
                             "prediction": prediction,
                         },
                         ensure_ascii=False,
-                    )
+                    ))
                     + "\n"
                 )
                 f.flush()

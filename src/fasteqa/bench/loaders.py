@@ -108,7 +108,7 @@ def load_procedural(path: str | Path) -> list[Question]:
     questions: list[Question] = []
     ids: list[tuple[str, int]] = []
     try:
-        lines = p.read_text(encoding="utf-8").splitlines()
+        lines = p.read_text(encoding="utf-8-sig").splitlines()
     except UnicodeDecodeError as e:
         raise DataFormatError(f"not UTF-8 text: {e}", str(p)) from e
     for line_no, text in enumerate(lines, start=1):

@@ -10,9 +10,11 @@ The runner draws no report by itself: these handlers pass ``fasteqa.report``'s d
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +50,9 @@ def _eval_options(args: argparse.Namespace, **kw: Any):
         resume=getattr(args, "resume", False),
         force=getattr(args, "force", False),
         record=not getattr(args, "no_record", False),
+        keep_errors=getattr(args, "keep_errors", False),
+        max_model_errors=getattr(args, "max_model_errors", 3),
+        preflight=not getattr(args, "no_preflight", False),
         **REPORTS,
         **kw,
     )
@@ -68,6 +73,28 @@ def _print_summary(summary: dict[str, Any], out_dir: Path) -> None:
         echo(f"mean step time {t:.3f} s")
     echo(f"report: {out_dir / rundir.REPORT_HTML}")
     log.info("summary: %s", json.dumps(summary, default=str))
+    n_errors = int(summary.get("n_errors") or 0)
+    if n_errors:
+        echo(
+            f"{n_errors} of {summary.get('n_episodes')} episodes ended in error (rows in "
+            f"{out_dir / rundir.RESULTS_JSONL}); rerun (without --keep-errors) to run them again"
+        )
+
+
+def _exit_code(summary: dict[str, Any]) -> int:
+    """0 when every episode is done, 1 when any ended in error."""
+    return 1 if int(summary.get("n_errors") or 0) else 0
+
+
+def _evaluate(out: Path, **kw: Any):
+    """``run_evaluation`` that turns the circuit breaker into one line (its summary is written)."""
+    from fasteqa.evaluate import CircuitOpen, run_evaluation
+
+    try:
+        return run_evaluation(out_dir=out, **kw), None
+    except CircuitOpen as e:
+        log.info("%s", e)
+        return None, e
 
 
 def _command_line(args: argparse.Namespace) -> str:
@@ -81,7 +108,7 @@ def _simulator_line(sim: Any) -> str:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from fasteqa.bench import load_benchmark, parse_spec
-    from fasteqa.evaluate import plan_evaluation, run_evaluation
+    from fasteqa.evaluate import plan_evaluation
     from fasteqa.runner.simulators import resolve_simulator
 
     config = resolve_config(args)
@@ -103,17 +130,28 @@ def cmd_eval(args: argparse.Namespace) -> int:
             echo(f"{out} holds a run with another configuration ({plan.conflict}): needs --force")
         return 0
     with run_log(out, _command_line(args)):
-        outcome = run_evaluation(
-            args.benchmark,
+        outcome, stopped = _evaluate(
             out,
-            config,
-            options,
+            benchmark=args.benchmark,
+            config=config,
+            options=options,
             progress=progress_for(args, 0, "eval"),
             questions=questions,
             simulator=sim,
         )
+        if stopped is not None:
+            return _stopped(stopped, out)
         _print_summary(outcome.summary, out)
-    return 0
+    return _exit_code(outcome.summary)
+
+
+def _stopped(e: Exception, out: Path) -> int:
+    import sys
+
+    sys.stderr.write(f"fasteqa: error: {' '.join(str(e).split())}\n")
+    summary = json.loads((out / rundir.SUMMARY_JSON).read_text(encoding="utf-8"))
+    _print_summary(summary, out)
+    return 1
 
 
 def _parse_start(text: str | None):
@@ -169,8 +207,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     sim = resolve_simulator(
         "habitat" if habitat_scene else "procedural", args.sim, args.hm3d_root, what=f"scene {scene}"
     )
+    if not args.question.strip():
+        raise ConfigError("--question must not be empty")
     question = _question(args, sim)
-    out = Path(args.out or f"runs/run-{timestamp()}")
+    # The pid keeps two runs started in the same second apart.
+    out = Path(args.out or f"runs/run-{timestamp()}-{os.getpid()}")
     if args.dry_run:
         from fasteqa.runner.simulators import check_scenes
 
@@ -238,12 +279,14 @@ def demo_questions(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
 def cmd_demo(args: argparse.Namespace) -> int:
     from fasteqa.agent.registry import get_preset
     from fasteqa.bench.generator import generate_benchmark, write_jsonl
-    from fasteqa.evaluate import EvalOptions, run_evaluation
+    from fasteqa.evaluate import EvalOptions
 
     if args.questions < 1:
         raise ConfigError(f"--questions must be >= 1, got {args.questions}")
     config = get_preset("fast-eqa").with_overrides({"seed": 0})
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} is a file, not a run directory")
     if args.dry_run:
         echo(_dump_config(config))
         echo(
@@ -261,10 +304,23 @@ def cmd_demo(args: argparse.Namespace) -> int:
             range(args.seed, args.seed + 4), per_house=max(20, 3 * args.questions), rng_seed=args.seed
         )
         rows = demo_questions([r for r in generated if r["scene_id"] == scene], args.questions)
+        # Another seed into the same folder is another benchmark: refused before anything is
+        # overwritten (the saved benchmark's hash is in config.json).
+        data = "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in rows).encode("utf-8")
+        saved = rundir.read_config(out) or {}
+        if saved.get("benchmark_sha256") not in (None, hashlib.sha256(data).hexdigest()):
+            raise ConfigError(
+                f"{out} holds a demo of another house or question set; choose another --out or "
+                "remove the folder"
+            )
         bench = write_jsonl(rows, out / "benchmark.jsonl")
-        outcome = run_evaluation(str(bench), out, config, EvalOptions(**REPORTS), progress=prog)
+        outcome, stopped = _evaluate(
+            out, benchmark=str(bench), config=config, options=EvalOptions(**REPORTS), progress=prog
+        )
+        if stopped is not None:
+            return _stopped(stopped, out)
         _print_demo(outcome)
-    return 0
+    return _exit_code(outcome.summary)
 
 
 def _print_demo(outcome: Any) -> None:
@@ -296,12 +352,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         from fasteqa.report.episode_page import draw_episode
 
         folders = [
-            p for p in sorted((out / rundir.EPISODES_DIR).glob("*")) if (p / rundir.EPISODE_JSON).exists()
+            p
+            for p in sorted((out / rundir.EPISODES_DIR).glob("*/*"))
+            if (p / rundir.EPISODE_JSON).exists()
         ]
         prog = progress_for(args, len(folders), "report", unit="episodes", show_success=False)
         for folder in folders:
             draw_episode(folder)
-            prog.advance(folder.name)
+            prog.advance(f"{folder.parent.name}/{folder.name}")
         prog.close()
     _, summary = finalize(out, write_report=write_run_report)
     _print_summary(summary, out)

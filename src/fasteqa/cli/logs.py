@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import TextIO
 
 from fasteqa import rundir
+from fasteqa.scrub import scrub
 
 LOGGER = "fasteqa"
 FILE_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
@@ -25,8 +26,15 @@ log = logging.getLogger(__name__)
 class _StderrFormatter(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
         if record.levelno >= logging.WARNING:
-            return record.getMessage()
-        return f"{record.levelname.lower()} {record.name}: {record.getMessage()}"
+            return scrub(record.getMessage())
+        return scrub(f"{record.levelname.lower()} {record.name}: {record.getMessage()}")
+
+
+class _ScrubbingFormatter(logging.Formatter):
+    """A formatter whose lines (tracebacks included) never carry an API key."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return scrub(super().format(record))
 
 
 def configure_logging(level: str) -> Callable[[], None]:
@@ -54,7 +62,7 @@ class _RunLogHandler(logging.Handler):
     def __init__(self, path: Path, level: int):
         super().__init__(level)
         self.path = path
-        self.setFormatter(logging.Formatter(FILE_FORMAT))
+        self.setFormatter(_ScrubbingFormatter(FILE_FORMAT))
         self._pending: list[str] = []
         self._file: TextIO | None = None
 

@@ -273,6 +273,23 @@ def _add_eval(subs: Any) -> None:
     p.add_argument("--resume", action="store_true", help="require an existing run in DIR")
     p.add_argument("--force", action="store_true", help="start over when DIR holds a run with another config")
     p.add_argument("--no-record", action="store_true", help="do not record episodes (no per-episode reports)")
+    p.add_argument(
+        "--keep-errors",
+        action="store_true",
+        help="keep the rows of episodes that ended in error (default: a rerun runs them again)",
+    )
+    p.add_argument(
+        "--max-model-errors",
+        type=int,
+        default=3,
+        metavar="N",
+        help="stop after N consecutive episodes fail with the same model error (0: never; default: 3)",
+    )
+    p.add_argument(
+        "--no-preflight",
+        action="store_true",
+        help="skip the check that every model endpoint answers before the first episode",
+    )
     _sim_args(p, "procedural for FILE.jsonl, habitat for the HM3D benchmarks")
     _config_args(p)
     _common(p)

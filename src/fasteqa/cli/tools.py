@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 from collections import Counter
+from pathlib import Path
 
 from fasteqa.cli.options import echo, parse_overrides, progress_for
 from fasteqa.errors import ConfigError
@@ -57,6 +58,18 @@ def cmd_parse(args: argparse.Namespace) -> int:
 # ----------------------------------------------------------------------------- bench
 
 
+def check_output_file(path: Path) -> None:
+    """ConfigError (one line) when ``path`` cannot be written as a file: it is a directory, or one
+    of its parents is a file."""
+    if path.is_dir():
+        raise ConfigError(f"--out {path} is a directory, not a file")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise ConfigError(f"--out {path}: {parent} is a file, not a directory")
+            break
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     return {"generate": _bench_generate, "info": _bench_info, "mapping": _bench_mapping}[args.bench_command](
         args
@@ -69,6 +82,7 @@ def _bench_generate(args: argparse.Namespace) -> int:
     if args.houses < 1:
         raise ConfigError(f"--houses must be >= 1, got {args.houses}")
     seeds = list(range(args.seed, args.seed + args.houses))
+    check_output_file(Path(args.out))
     if args.dry_run:
         echo(
             f"would generate up to {args.per_house} questions in each of houses {seeds[0]}..{seeds[-1]} "

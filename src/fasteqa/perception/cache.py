@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from fasteqa.errors import ConfigError
+from fasteqa.scrub import scrub_obj
 
 CACHE_FORMAT = 1
 
@@ -99,7 +100,7 @@ class ResponseCache:
         fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=".tmp-", suffix=".json")
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump(entry, f, ensure_ascii=False, sort_keys=True)
+                json.dump(scrub_obj(entry), f, ensure_ascii=False, sort_keys=True)
             os.replace(tmp, p)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

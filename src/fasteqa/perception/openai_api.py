@@ -8,11 +8,15 @@ Behaviour at the boundary (documented contract):
 - The API key is read from the environment variable ``OpenAIConfig.api_key_env`` when the client is
   first needed. It is passed to the client only: never logged, cached, put in error messages
   (scrubbed) or in the config (which holds the variable's name).
-- Transient failures are retried by the client itself (``max_retries``, ``timeout_s``); whatever
-  still fails (``openai.OpenAIError``) surfaces as ``ModelResponseError``, chained.
+- Transient failures are retried by the client itself (``max_retries``, ``timeout_s``: about a
+  minute per call at most with the defaults, 20 s x 3 attempts); malformed, HTML and empty bodies
+  are asked for again as often. Whatever still fails surfaces as ``ModelResponseError``, chained,
+  naming the role, the model, the server and the kind of failure (timeout, connection, http N,
+  malformed, html, empty, refusal, unreadable).
 - A 400 reply to a request that used JSON mode or logprobs turns that feature off for this backend
   and the request is sent once more without it (servers that do not support them).
-- Parser: malformed JSON is repaired (code fences, first ``{...}``), then re-asked once, then the
+- Parser: a malformed, HTML or empty body (after its retries) goes to the lexical parser;
+  malformed JSON in the reply text is repaired (code fences, first ``{...}``), then re-asked once, then the
   lexical parser answers (``ParsedQuestion.source == "fallback"``); a refusal goes straight to the
   lexical parser. Every other role raises ``ModelResponseError`` on a refusal. An unreadable stop
   decision means "continue"; an unreadable final answer is returned as ``""`` with the raw reply.
@@ -35,7 +39,7 @@ from fasteqa.perception.base import RoomDetection
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.lexical import ParserFallback
 from fasteqa.perception.lexicon import yes_no
-from fasteqa.perception.openai_chat import ChatClient, ChatReply, OpenAIConfig
+from fasteqa.perception.openai_chat import BODY_FAILURES, ChatClient, ChatReply, OpenAIConfig
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
@@ -80,7 +84,7 @@ class OpenAIBackend(ChatClient):
 
     def _raise_refusal(self, role: str, reply: ChatReply) -> None:
         said = (reply.refusal or reply.text).strip()[:160]
-        raise ModelResponseError(f"{role}: model {self.config.model!r} refused: {said!r}")
+        raise self._fail(role, "refusal", f"the model refused: {said!r}")
 
 
     # ------------------------------------------------------------------ parser
@@ -91,7 +95,13 @@ class OpenAIBackend(ChatClient):
         prompt = prompts.render("parse_question", **prompts.parser_fields(question, choices, vocab))
         messages: list[dict] = [{"role": "user", "content": prompt}]
         for attempt in range(2):
-            reply = self.chat("parser", messages, json_mode=True)
+            try:
+                reply = self.chat("parser", messages, json_mode=True)
+            except ModelResponseError as e:
+                if e.kind not in BODY_FAILURES:  # the server is down or refuses: not the parser's
+                    raise
+                log.warning("%s; the lexical parser answers", e)
+                break
             if self._refused(reply):
                 break
             obj = prompts.extract_json_object(reply.text)
@@ -140,7 +150,8 @@ class OpenAIBackend(ChatClient):
             self._raise_refusal("question_relevance", reply)
         said = yes_no(reply.text, reply=True)
         if said is None:
-            raise ModelResponseError(f"question_relevance: expected Yes or No, got {reply.text[:80]!r}")
+            got = reply.text[:80]
+            raise self._fail("question_relevance", "unreadable", f"expected Yes or No, got {got!r}")
         self.p_yes_source["text"] += 1
         return 1.0 if said else 0.0
 
@@ -207,5 +218,5 @@ class OpenAIBackend(ChatClient):
             self._raise_refusal("judge", reply)
         sigma = prompts.parse_score(reply.text)
         if sigma is None:
-            raise ModelResponseError(f"judge: no 1..5 score in reply {reply.text[-120:]!r}")
+            raise self._fail("judge", "unreadable", f"no 1..5 score in reply {reply.text[-120:]!r}")
         return sigma

@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import re
+import time
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -22,8 +23,12 @@ from fasteqa.errors import BackendNotInstalled, ConfigError, ModelResponseError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Usage
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.images import data_url, image_hash, resize_max_side
+from fasteqa.scrub import register_secret, scrub
 
 log = logging.getLogger(__name__)
+
+# Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
+BODY_FAILURES = ("malformed", "html", "empty")
 
 
 @dataclass(frozen=True)
@@ -37,10 +42,13 @@ class OpenAIConfig:
     api_key_env: str = "OPENAI_API_KEY"
     """Name of the environment variable holding the API key (the key itself is never stored).
     When it is unset and ``base_url`` is given, a placeholder key is sent (local servers)."""
-    timeout_s: float = 60.0
-    """Per-request timeout of the client, seconds."""
-    max_retries: int = 3
-    """Retries of the client on 408/409/429/5xx and connection errors (with its back-off)."""
+    timeout_s: float = 20.0
+    """Per-request timeout of the client, seconds. With ``max_retries`` it bounds what a dead or
+    hanging server costs: (1 + max_retries) x timeout_s plus the back-off, about a minute per
+    call with the defaults (docs/commands.md)."""
+    max_retries: int = 2
+    """Retries on 408/409/429/5xx, connection errors and timeouts (the client's back-off,
+    honouring Retry-After), and on malformed, HTML or empty bodies."""
     temperature: float = 0.0
     """Sampling temperature (0 = greedy, for reproducible runs)."""
     seed: int | None = 0
@@ -129,6 +137,7 @@ class ChatClient:
                     raise ConfigError(f"environment variable {self.config.api_key_env} holds no API key")
                 key = "no-key"
             self._secret = key
+            register_secret(key)
             self._client = openai.OpenAI(
                 api_key=key,
                 base_url=self.config.base_url,
@@ -138,7 +147,19 @@ class ChatClient:
         return self._client
 
     def _scrub(self, text: str) -> str:
-        return text.replace(self._secret, "***") if self._secret else text
+        text = text.replace(self._secret, "***") if self._secret else text
+        return scrub(text)
+
+    @property
+    def server(self) -> str:
+        """The endpoint, as error messages name it."""
+        return self.config.base_url or "https://api.openai.com/v1"
+
+    def _fail(self, role: str, kind: str, detail: str) -> ModelResponseError:
+        """The error of a failed ``role`` call, naming role, model and server."""
+        model = self.config.model
+        msg = self._scrub(f"{role} request to model {model!r} at {self.server} failed ({kind}): {detail}")
+        return ModelResponseError(msg, role=role, model=self.config.model, server=self.server, kind=kind)
 
     def _content(self, prompt: str, images: Sequence[np.ndarray]) -> tuple[object, list[str]]:
         """The user message content (plain text, or text + image parts) and the image hashes."""
@@ -189,6 +210,20 @@ class ChatClient:
         return reply
 
     def _request(self, role: str, messages: list[dict], params: dict) -> ChatReply:
+        """One completion; a malformed, HTML or empty body is asked for again (up to
+        ``max_retries`` times) like the client retries a 5xx."""
+        attempts = 1 + self.config.max_retries
+        for attempt in range(attempts):
+            try:
+                return self._request_once(role, messages, params)
+            except ModelResponseError as e:
+                if e.kind not in BODY_FAILURES or attempt + 1 >= attempts:
+                    raise
+                log.warning("%s; asking again", e)
+                time.sleep(min(0.5 * 2**attempt, 4.0))
+        raise AssertionError("unreachable")
+
+    def _request_once(self, role: str, messages: list[dict], params: dict) -> ChatReply:
         import openai
 
         client = self._get_client()
@@ -199,13 +234,25 @@ class ChatClient:
                 if not self._drop_optional(params, str(e)):
                     raise
                 resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
+        except openai.APITimeoutError as e:
+            raise self._fail(role, "timeout", f"no reply within {self.config.timeout_s:g} s") from e
+        except openai.APIConnectionError as e:
+            raise self._fail(role, "connection", f"{type(e).__name__}: {e}") from e
+        except openai.APIStatusError as e:
+            raise self._fail(role, f"http {e.status_code}", f"{type(e).__name__}: {e}") from e
         except openai.OpenAIError as e:
-            msg = self._scrub(f"{role} request to {self.config.model!r} failed: {type(e).__name__}: {e}")
-            raise ModelResponseError(msg) from e
+            raise self._fail(role, "error", f"{type(e).__name__}: {e}") from e
+        except ValueError as e:  # json.JSONDecodeError: a body cut short or not JSON
+            raise self._fail(role, "malformed", f"the reply is not valid JSON ({e})") from e
+        if isinstance(resp, (str, bytes)):  # a proxy's HTML page, served as 200
+            text = resp if isinstance(resp, str) else resp.decode("utf-8", "replace")
+            raise self._fail(role, "html", f"the reply is not JSON: {' '.join(text.split())[:120]!r}")
         if not getattr(resp, "choices", None):
-            raise ModelResponseError(f"{role}: the server returned no choices")
+            raise self._fail(role, "empty", "the server returned no choices")
         choice = resp.choices[0]
-        msg = choice.message
+        msg = getattr(choice, "message", None)
+        if msg is None:
+            raise self._fail(role, "malformed", "the first choice has no message")
         top = None
         lp = getattr(choice, "logprobs", None)
         if lp is not None and getattr(lp, "content", None):

@@ -159,7 +159,7 @@ def episode_html(doc: Mapping[str, Any], has_gif: bool = True) -> str:
     ]
     body = [
         f"<h1>{escape(str(q.get('question_id', 'episode')))} {badge}</h1>",
-        "<p><a href='../../report.html'>&larr; run report</a></p>",
+        "<p><a href='../../../report.html'>&larr; run report</a></p>",
         H.kv_table(facts),
     ]
     if row.get("error"):

@@ -8,7 +8,11 @@ dropped (and the file truncated to its last complete line) when the run is resum
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
 import datetime
+import errno
+import hashlib
 import json
 import os
 import re
@@ -20,7 +24,8 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from fasteqa.errors import ConfigError, DataFormatError
-from fasteqa.rundir.layout import CONFIG_JSON, EPISODES_DIR, RESULTS_JSONL
+from fasteqa.rundir.layout import CONFIG_JSON, EPISODES_DIR, LOCK_FILE, RESULTS_JSONL, RETRIED_JSONL
+from fasteqa.scrub import scrub
 
 # config.json keys that must match for a rerun to resume the same run.
 IDENTITY_KEYS = ("benchmark", "config", "simulator")
@@ -30,21 +35,58 @@ IDENTITY_DEFAULTS = {"simulator": "procedural"}
 
 def identity_difference(saved: Mapping[str, Any], run_config: Mapping[str, Any]) -> str | None:
     """The first difference between a saved config.json and a new run's config in the keys that
-    make a run's identity (``IDENTITY_KEYS``), None when the new run may resume the saved one."""
+    make a run's identity (``IDENTITY_KEYS``), None when the new run may resume the saved one.
+
+    The benchmark is compared by content (``benchmark_sha256``) when both configs record it, so
+    the same file named by another path resumes and another file of the same name does not; a
+    config.json written before the hash existed is compared by the benchmark spec."""
+    keys = list(IDENTITY_KEYS)
+    old_sha, new_sha = saved.get("benchmark_sha256"), run_config.get("benchmark_sha256")
+    if old_sha and new_sha:
+        if old_sha != new_sha:
+            return (
+                f"benchmark content: saved sha256 {old_sha[:12]} "
+                f"({saved.get('benchmark_path') or saved.get('benchmark')}), now sha256 {new_sha[:12]} "
+                f"({run_config.get('benchmark_path') or run_config.get('benchmark')})"
+            )
+        keys.remove("benchmark")
     return first_difference(
-        {k: saved.get(k, IDENTITY_DEFAULTS.get(k)) for k in IDENTITY_KEYS},
-        {k: _jsonable(run_config.get(k, IDENTITY_DEFAULTS.get(k))) for k in IDENTITY_KEYS},
+        {k: saved.get(k, IDENTITY_DEFAULTS.get(k)) for k in keys},
+        {k: _jsonable(run_config.get(k, IDENTITY_DEFAULTS.get(k))) for k in keys},
     )
+
+
+def benchmark_identity(spec: str, questions: Iterable[Any] | None = None) -> tuple[str, str | None]:
+    """(sha256, resolved path) of a benchmark: of its file's bytes when ``spec`` names files (all
+    of them, in order), else of the questions themselves (path None)."""
+    kind, sep, rest = spec.strip().partition(":")
+    names = [spec.strip()] if not sep or len(kind) == 1 else [f.strip() for f in rest.split(",") if f.strip()]
+    paths = [Path(n) for n in names]
+    if paths and all(p.is_file() for p in paths):
+        h = hashlib.sha256()
+        for p in paths:
+            with open(p, "rb") as f:
+                for block in iter(lambda: f.read(1 << 20), b""):
+                    h.update(block)
+        return h.hexdigest(), ",".join(str(p.resolve()) for p in paths)
+    h = hashlib.sha256(spec.encode("utf-8"))
+    for q in questions or ():
+        data = dataclasses.asdict(q) if dataclasses.is_dataclass(q) else q
+        h.update(json.dumps(data, sort_keys=True, default=str).encode("utf-8"))
+    return h.hexdigest(), None
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
     """Write JSON to ``path`` through a temporary file and a rename (never a half-written file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    # Temporaries of earlier writes that were killed before their rename.
+    for stale in path.parent.glob(f"{glob_escape(path.name)}.*.tmp"):
+        stale.unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(data, f, indent=2, sort_keys=False, default=json_default)
+            f.write(scrub(json.dumps(data, indent=2, sort_keys=False, default=json_default)))
             f.write("\n")
             f.flush()
             os.fsync(f.fileno())
@@ -52,6 +94,11 @@ def write_json_atomic(path: Path, data: Any) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with glob metacharacters quoted."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
 
 
 def json_default(obj: Any) -> Any:
@@ -65,7 +112,7 @@ def json_default(obj: Any) -> Any:
 
 def dumps_row(row: Mapping[str, Any]) -> str:
     """One results.jsonl line (without the newline); NaN/inf are written as null."""
-    return json.dumps(_finite(row), separators=(",", ":"), default=json_default)
+    return scrub(json.dumps(_finite(row), separators=(",", ":"), default=json_default))
 
 
 def _finite(obj: Any) -> Any:
@@ -102,6 +149,8 @@ def read_results(path: Path, repair: bool = False) -> list[dict[str, Any]]:
             raise DataFormatError(f"malformed results row ({e})", str(path), i + 1) from e
         if not isinstance(row, dict):
             raise DataFormatError("results row is not a JSON object", str(path), i + 1)
+        if not isinstance(row.get("question_id"), (str, int)):
+            raise DataFormatError("results row has no question_id", str(path), i + 1)
         rows.append(row)
     # The piece after the last newline is the torn end of an interrupted write (or nothing). It is
     # dropped even when it parses, and its episode runs again.
@@ -211,16 +260,24 @@ def read_config(out_dir: Path) -> dict[str, Any] | None:
 
 
 def prepare(
-    out_dir: Path, run_config: Mapping[str, Any], force: bool = False, must_exist: bool = False
+    out_dir: Path,
+    run_config: Mapping[str, Any],
+    force: bool = False,
+    must_exist: bool = False,
+    keep_errors: bool = False,
 ) -> list[dict[str, Any]]:
     """Create or reopen a run directory; return the rows already finished there.
 
     ``run_config`` is what config.json will hold (it must have the ``IDENTITY_KEYS``). An existing
     run with a different benchmark or config is refused with ``ConfigError`` unless ``force``,
     which moves the old results.jsonl aside (results.<time>.jsonl) and starts the run over.
-    ``must_exist`` (``--resume``) refuses a directory that holds no run.
+    ``must_exist`` (``--resume``) refuses a directory that holds no run. Rows of episodes that
+    ended in error are taken out of results.jsonl (kept in retried.jsonl) so that they run again,
+    unless ``keep_errors``.
     """
     out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"--out {out_dir} is a file, not a run directory")
     cfg_path = out_dir / CONFIG_JSON
     res_path = out_dir / RESULTS_JSONL
     if must_exist and not cfg_path.exists():
@@ -239,6 +296,12 @@ def prepare(
             res_path.rename(out_dir / f"results.{stamp}.jsonl")
         if not diff:
             rows = dedupe(read_results(res_path, repair=True))
+            if not keep_errors and any(r.get("error") for r in rows):
+                failed = [r for r in rows if r.get("error")]
+                rows = [r for r in rows if not r.get("error")]
+                with open(out_dir / RETRIED_JSONL, "a", encoding="utf-8") as f:
+                    f.writelines(dumps_row(r) + "\n" for r in failed)
+                rewrite_results(res_path, rows)
             run_config = {
                 **run_config,
                 "created_utc": saved.get("created_utc", run_config.get("created_utc")),
@@ -246,9 +309,78 @@ def prepare(
     out_dir.mkdir(parents=True, exist_ok=True)
     write_json_atomic(cfg_path, dict(run_config))
     # Episode folders are built under a temporary name; a killed run leaves its temporaries behind.
-    for stale in (out_dir / EPISODES_DIR).glob(".*.tmp-*"):
+    episodes = out_dir / EPISODES_DIR
+    for stale in [*episodes.glob(".*.tmp-*"), *episodes.glob("*/.*.tmp-*")]:
         shutil.rmtree(stale, ignore_errors=True)
     return rows
+
+
+def rewrite_results(path: Path, rows: Iterable[Mapping[str, Any]]) -> None:
+    """Replace results.jsonl by ``rows`` (a temporary file and a rename)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.writelines(dumps_row(r) + "\n" for r in rows)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class RunLock:
+    """An advisory lock (``fcntl.flock``) on a run directory's .lock file, held while a command
+    writes the run; the file holds the holder's pid. A second holder is refused with
+    ``ConfigError`` naming that pid. The lock goes with the process (a killed run holds none)."""
+
+    def __init__(self, out_dir: Path):
+        self.path = Path(out_dir) / LOCK_FILE
+        self._fd: int | None = None
+
+    def acquire(self) -> RunLock:
+        try:
+            import fcntl
+        except ImportError:  # no advisory locks on this platform: run unlocked
+            return self
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            os.close(fd)
+            if e.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise
+            try:
+                holder = self.path.read_text(encoding="utf-8").strip() or "unknown"
+            except OSError:
+                holder = "unknown"
+            raise ConfigError(
+                f"{self.path.parent} is in use by another fasteqa run (pid {holder}); wait for it "
+                "to finish or choose another --out"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        os.fsync(fd)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        if self._fd is not None:
+            import fcntl
+
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> RunLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
 
 
 def _jsonable(obj: Any) -> Any:

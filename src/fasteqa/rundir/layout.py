@@ -6,7 +6,9 @@
       summary.json      the metrics of the rows
       report.html       the run report (drawn by ``fasteqa.report``)
       run.log           the log of the commands that wrote the run (``fasteqa --log-level``)
-      episodes/<question_id>[.t<trial>]/
+      retried.jsonl     rows of failed episodes taken out of results.jsonl to be run again
+      .lock             the advisory lock of the command writing the run (holds its pid)
+      episodes/<slug>-<hash>/t<trial>/   (``episode_dir_name``)
         episode.json    the step log, memory, answer, scene excerpt and the results row
         maps.npz        per step packed map layers: ``<layer>_<step>`` uint8 bits
         views/step_NNNN.jpg, memory/t<T>_sNNNN.jpg
@@ -16,6 +18,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 
 CONFIG_JSON = "config.json"
@@ -23,15 +26,26 @@ RESULTS_JSONL = "results.jsonl"
 SUMMARY_JSON = "summary.json"
 REPORT_HTML = "report.html"
 RUN_LOG = "run.log"
+RETRIED_JSONL = "retried.jsonl"
+LOCK_FILE = ".lock"
 EPISODES_DIR = "episodes"
 EPISODE_JSON = "episode.json"
 MAPS_NPZ = "maps.npz"
 EPISODE_HTML = "episode.html"
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+HASH_CHARS = 8
+
+
+def episode_slug(question_id: str) -> str:
+    """The folder of a question under episodes/: a readable slug of the id (at most 48 characters)
+    and the first 8 hex digits of the id's sha256, so that ids the slug maps alike ("a/b" and
+    "a_b", "." and "..") get folders of their own."""
+    qid = str(question_id)
+    slug = _UNSAFE.sub("_", qid).strip("._")[:48].strip("._") or "question"
+    return f"{slug}-{hashlib.sha256(qid.encode('utf-8')).hexdigest()[:HASH_CHARS]}"
 
 
 def episode_dir_name(question_id: str, trial: int) -> str:
-    """A file-system-safe folder name under episodes/ (trial 0 keeps the bare question id)."""
-    name = _UNSAFE.sub("_", str(question_id)).strip("._") or "question"
-    return name if trial == 0 else f"{name}.t{trial}"
+    """An episode's folder relative to episodes/: ``<slug>-<hash>/t<trial>``."""
+    return f"{episode_slug(question_id)}/t{int(trial)}"

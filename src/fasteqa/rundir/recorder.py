@@ -8,7 +8,7 @@ Drawing the episode report from the folder is the caller's choice (``finish(row,
 the 2D map layers packed to bits (``np.packbits``), the doorway and frontier markers and the step
 record. Everything is written, and every picture drawn, in ``finish`` after the episode:
 
-    episodes/<question_id>/
+    episodes/<slug>-<hash>/t<trial>/   (``fasteqa.rundir.layout.episode_dir_name``)
       episode.json      the step log, memory, answer, scene excerpt and the results row
       maps.npz          per step packed map layers: ``<layer>_<step>`` uint8 bits (see ``unpack``)
       views/step_NNNN.jpg, memory/t<T>_sNNNN.jpg, topdown/step_NNNN.png
@@ -37,6 +37,7 @@ from fasteqa.records import EpisodeResult, StepRecord
 from fasteqa.registry import load_target
 from fasteqa.rundir.files import json_default
 from fasteqa.rundir.layout import EPISODE_JSON, MAPS_NPZ
+from fasteqa.scrub import scrub
 from fasteqa.types import Observation, Question, SceneMetadata
 
 EpisodeDrawer = Callable[[Path], object]
@@ -266,7 +267,9 @@ class EpisodeRecorder:
             "result": self.result,
             "row": dict(row) if row is not None else None,
         }
-        (tmp / EPISODE_JSON).write_text(json.dumps(doc, indent=1, default=json_default), encoding="utf-8")
+        (tmp / EPISODE_JSON).write_text(
+            scrub(json.dumps(doc, indent=1, default=json_default)), encoding="utf-8"
+        )
         if draw is not None:
             drawer = load_target(draw) if isinstance(draw, str) else draw
             drawer(tmp)

@@ -16,6 +16,7 @@ import contextlib
 import multiprocessing
 import os
 import queue
+import signal
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -71,6 +72,10 @@ def _init_worker(step_queue: Any, env: dict[str, str]) -> None:
     global _STEP_QUEUE
     _STEP_QUEUE = step_queue
     os.environ.update(env)
+    # Ctrl-C reaches the whole process group: only the parent handles it (it stops the workers,
+    # keeps the finished rows and writes the summary), so a worker never dies half-way on its own.
+    with contextlib.suppress(ValueError, OSError):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _queue_sink(label: str, step: int, max_steps: int) -> None:
@@ -175,7 +180,13 @@ class LocalPoolExecutor:
                     in_flight.clear()
                     break
         except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)
+            # Interrupted (a signal, the circuit breaker): keep what already finished, then stop
+            # the workers themselves so that none outlives the run.
+            for fut, task in list(in_flight.items()):
+                if fut.done() and not fut.cancelled() and fut.exception() is None:
+                    with contextlib.suppress(Exception):
+                        on_result(task, fut.result())
+            terminate_pool(pool)
             raise
         pool.shutdown(wait=True)
         suspects = [t for t in broken if t is not None]
@@ -187,6 +198,22 @@ class LocalPoolExecutor:
                 else []
             )
         return suspects
+
+
+def terminate_pool(pool: ProcessPoolExecutor, grace_s: float = 3.0) -> None:
+    """Stop a process pool now: pending work cancelled, every worker terminated (then killed when
+    it does not exit within ``grace_s``) and reaped."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(grace_s)
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
 
 
 def _drain(step_queue: Any, on_step: StepSink, stop: threading.Event) -> None:

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
+from fasteqa.errors import ModelResponseError
 from fasteqa.records import STAGES, EpisodeResult, StepRecord
+from fasteqa.rundir.layout import EPISODES_DIR, episode_dir_name
 from fasteqa.runner.jobs import EpisodeJob
+from fasteqa.scrub import scrub
 from fasteqa.types import Question
 
 
@@ -52,7 +54,9 @@ def _base_row(task: EpisodeJob) -> dict[str, Any]:
         "answer": q.answer,
         "gt_path_length_m": q.gt_path_length_m,
         "evidence": list(q.evidence),
-        "episode_dir": None if task.episode_dir is None else f"episodes/{Path(task.episode_dir).name}",
+        "episode_dir": None
+        if task.episode_dir is None
+        else f"{EPISODES_DIR}/{episode_dir_name(q.question_id, task.trial)}",
     }
 
 
@@ -150,7 +154,21 @@ def error_row(task: EpisodeJob, exc: BaseException, wall_time_s: float = 0.0) ->
             "tokens": {"prompt": 0, "completion": 0, "total": 0},
             "reasoning": "",
             "extra_answers": list(q.extra_answers),
-            "error": f"{type(exc).__name__}: {exc}"[:2000],
+            "error": scrub(f"{type(exc).__name__}: {exc}")[:2000],
+            "model_error": model_error_of(exc),
         }
     )
     return row
+
+
+def model_error_of(exc: BaseException) -> dict[str, Any] | None:
+    """{role, model, server, kind} of the model error behind ``exc`` (itself or a cause), None when
+    the episode did not fail on a model call."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        if isinstance(e, ModelResponseError):
+            return {"role": e.role, "model": e.model, "server": e.server, "kind": e.kind}
+        e = e.__cause__ or e.__context__
+    return None

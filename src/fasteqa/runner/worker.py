@@ -24,6 +24,7 @@ from fasteqa.errors import ConfigError, SceneError
 from fasteqa.runner.jobs import Components, EpisodeJob
 from fasteqa.runner.rows import build_row, error_row, judge_row
 from fasteqa.runner.simulators import missing_start
+from fasteqa.scrub import register_config, scrub
 
 # ----------------------------------------------------------------------------- worker state
 
@@ -99,6 +100,7 @@ def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | N
     """Run one episode and return its row; never raises for a failure inside the episode."""
     t0 = time.perf_counter()
     recorder = None
+    register_config(task.config)
     try:
         comp = _resolve(task.components)
         config = dataclasses.replace(task.config, seed=task.seed)
@@ -137,7 +139,7 @@ def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | N
         try:
             recorder.finish(row, draw=task.episode_report)  # drawing happens here, after the episode
         except Exception as e:  # noqa: BLE001 - a broken report must not lose the result
-            row["report_error"] = f"{type(e).__name__}: {e}"
+            row["report_error"] = scrub(f"{type(e).__name__}: {e}")
     return row
 
 
@@ -173,9 +175,8 @@ class _StepReporter:
 def _save_traceback(episode_dir: Path, exc: BaseException) -> None:
     try:
         episode_dir.mkdir(parents=True, exist_ok=True)
-        (episode_dir / "error.txt").write_text(
-            "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)), encoding="utf-8"
-        )
+        text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        (episode_dir / "error.txt").write_text(scrub(text), encoding="utf-8")
     except OSError:
         pass  # the row still carries the error
 
