@@ -52,6 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Interrupted as e:
         name = "SIGTERM" if e.signum == signal.SIGTERM else "SIGINT"
         sys.stderr.write(f"\nfasteqa: stopped by {name}; finished episodes are kept, rerun to go on\n")
+        if argv is None:
+            # The program is about to exit: a further Ctrl-C must not interrupt the interpreter's
+            # shutdown (which would print a traceback), so the signals stay ignored.
+            restore_signals = _keep_ignoring
         return 128 + int(e.signum)
     except KeyboardInterrupt:
         sys.stderr.write("\nfasteqa: interrupted; finished episodes are kept, rerun to go on\n")
@@ -59,6 +63,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         restore_signals()
         restore()
+
+
+def _keep_ignoring() -> None:
+    pass
 
 
 def _stop_on_signals() -> Callable[[], None]:
