@@ -214,7 +214,8 @@ def plan_evaluation(
     if saved is not None:
         conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator, questions))
         if conflict is None:
-            done = {rundir.row_key(r) for r in rundir.read_results(out / rundir.RESULTS_JSONL)} & wanted
+            rows = rundir.read_results(out / rundir.RESULTS_JSONL)
+            done = {rundir.row_key(r) for r in rows if opts.keep_errors or not r.get("error")} & wanted
     return EvalPlan(len(selected), len(wanted), len(done), conflict)
 
 

@@ -342,12 +342,17 @@ def _print_demo(outcome: Any) -> None:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from fasteqa.evaluate import finalize
-    from fasteqa.report.run import write_run_report
-
     out = Path(args.dir)
     if not (out / rundir.RESULTS_JSONL).exists():
         raise ConfigError(f"{out} is not a run directory (no {rundir.RESULTS_JSONL})")
+    with rundir.RunLock(out):  # not while an eval writes the run
+        return _report(args, out)
+
+
+def _report(args: argparse.Namespace, out: Path) -> int:
+    from fasteqa.evaluate import finalize
+    from fasteqa.report.run import write_run_report
+
     if args.episodes:
         from fasteqa.report.episode_page import draw_episode
 

@@ -307,6 +307,8 @@ def prepare(
                 "created_utc": saved.get("created_utc", run_config.get("created_utc")),
             }
     out_dir.mkdir(parents=True, exist_ok=True)
+    for stale in out_dir.glob(f"{RESULTS_JSONL}.*.tmp"):  # a rewrite killed before its rename
+        stale.unlink(missing_ok=True)
     write_json_atomic(cfg_path, dict(run_config))
     # Episode folders are built under a temporary name; a killed run leaves its temporaries behind.
     episodes = out_dir / EPISODES_DIR
