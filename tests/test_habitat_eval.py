@@ -228,7 +228,7 @@ def test_open_eqa_without_start_poses_says_so(data, fake, capsys):
     path.write_text(json.dumps([item]))
     out = data["tmp"] / "oq"
     argv = ["eval", "--benchmark", f"open-eqa:{path}", "--out", str(out), "--hm3d-root", str(data["hm3d"])]
-    assert main([*argv, *CHEAP]) == 0
+    assert main([*argv, *CHEAP]) == 1  # the episode ended in error
     (row,) = rundir.read_results(out / "results.jsonl")
     assert "has no start pose" in row["error"] and "a-eqa" in row["error"]
     assert fake.built == []  # refused before any scene was loaded

@@ -14,7 +14,7 @@ from typing import Any
 
 MASK = "***"
 DEFAULT_KEY_VARIABLES = ("OPENAI_API_KEY",)
-_MIN_LENGTH = 4  # shorter values would mask ordinary words
+_MIN_LENGTH = 8  # shorter values would mask ordinary words
 _SECRETS: set[str] = set()
 
 

@@ -149,7 +149,10 @@ def _stopped(e: Exception, out: Path) -> int:
     import sys
 
     sys.stderr.write(f"fasteqa: error: {' '.join(str(e).split())}\n")
-    summary = json.loads((out / rundir.SUMMARY_JSON).read_text(encoding="utf-8"))
+    try:
+        summary = json.loads((out / rundir.SUMMARY_JSON).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return 1
     _print_summary(summary, out)
     return 1
 
@@ -238,13 +241,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             progress=progress_for(args, 1, "run"),
             simulator=sim,
         )
-        _print_answer(question, outcome.rows[0], out)
+        row = outcome.rows[0]
+        if row.get("error"):
+            import sys
+
+            sys.stderr.write(f"fasteqa: error: the episode failed: {' '.join(row['error'].split())}\n")
+            return 1
+        _print_answer(question, row, out)
     return 0
 
 
 def _print_answer(question: Any, row: dict[str, Any], out: Path) -> None:
-    if row.get("error"):
-        raise ConfigError(f"the episode failed: {row['error']}")
     echo(f"question: {question.question}")
     if question.choices:
         for i, c in enumerate(question.choices):
