@@ -3,9 +3,12 @@ and the circuit breaker stop a run whose endpoint is down, exit codes, and no AP
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 
+import pytest
 from helpers import CHEAP, one_line_error, openai_args, rows_of
 
 from fasteqa import rundir
@@ -92,32 +95,71 @@ def _files_holding(root: Path, secret: bytes) -> list[str]:
     return [str(p) for p in root.rglob("*") if p.is_file() and secret in p.read_bytes()]
 
 
-def test_no_file_holds_the_key_when_the_server_echoes_it(server, bench, tmp_path, capsys, monkeypatch):
-    """Acceptance: with a server that echoes the key, no file under the run directory, the cache
-    or ~/.cache holds it. One check per writer: rows, error.txt tracebacks, run.log, summary,
-    report, response cache, episode records."""
-    monkeypatch.setenv("OPENAI_API_KEY", KEY)
-    home = tmp_path / "home"
-    monkeypatch.setenv("HOME", str(home))
-    cache, out = tmp_path / "cache", tmp_path / "run"
-    extra = ("--limit", "2", "--no-preflight", "--set", f"perception.cache_dir={cache}")
-    server.mode = "echo"
-    assert main(["--log-level", "debug", *_argv(bench, out, server.url), *extra]) == 1
-    assert KEY in server.keys  # the key was sent, and echoed back in the error bodies
-    rows = rows_of(out)
-    assert all("upstream rejected the request made with key ***" in r["error"] for r in rows)
-    error_txt = list(out.glob("episodes/*/t0/error.txt"))
-    assert len(error_txt) == 2 and all("key ***" in p.read_text() for p in error_txt)
-    assert "key ***" in (out / "run.log").read_text()
-    # then healthy: the cache, the episode records and the reports are written too
-    server.mode = "healthy"
-    assert main(["--log-level", "debug", *_argv(bench, out, server.url), *extra]) == 0
-    assert list(cache.rglob("*.json")) and list(out.glob("episodes/*/t0/episode.json"))
-    for name in ("results.jsonl", "retried.jsonl", "summary.json", "report.html", "run.log", "config.json"):
-        assert (out / name).exists(), name
-    captured = capsys.readouterr()
-    assert KEY not in captured.out and KEY not in captured.err
-    for root in (out, cache, home):
+@pytest.fixture(scope="module")
+def echoed(bench, tmp_path_factory):
+    """A run against a server that echoes the key in its errors, then the same command against a
+    healthy server (so that every writer has written: error rows and tracebacks, then rows,
+    caches, episode records and reports); returns the folders and what the commands printed."""
+    from fault_server import FaultServer
+
+    tmp = tmp_path_factory.mktemp("echo")
+    home, cache, out = tmp / "home", tmp / "cache", tmp / "run"
+    printed = []
+    with pytest.MonkeyPatch.context() as mp, FaultServer("echo") as server:
+        mp.setenv("OPENAI_API_KEY", KEY)
+        mp.setenv("HOME", str(home))
+        argv = ["--log-level", "debug", *_argv(bench, out, server.url), "--limit", "2", "--no-preflight"]
+        argv += ["--set", f"perception.cache_dir={cache}"]
+        with contextlib.redirect_stdout(io.StringIO()) as o, contextlib.redirect_stderr(io.StringIO()) as e:
+            first = main(argv)
+            errors = {str(p): p.read_text() for p in out.glob("episodes/*/t0/error.txt")}
+            server.mode = "healthy"
+            second = main(argv)
+        printed = [o.getvalue(), e.getvalue()]
+        sent = list(server.keys)
+    return {"out": out, "cache": cache, "home": home, "codes": (first, second), "printed": printed,
+            "errors": errors, "sent": sent}  # fmt: skip
+
+
+def test_the_echo_server_really_sent_the_key_back(echoed):
+    assert echoed["codes"] == (1, 0) and KEY in echoed["sent"]
+    assert len(echoed["errors"]) == 2 and all("key ***" in t for t in echoed["errors"].values())
+
+
+WRITERS = {
+    "results rows": "results.jsonl",
+    "rows of retried episodes": "retried.jsonl",
+    "summary": "summary.json",
+    "run report": "report.html",
+    "run log": "run.log",
+    "config": "config.json",
+    "episode records": "episodes/*/t0/episode.json",
+    "episode reports": "episodes/*/t0/episode.html",
+}
+
+
+@pytest.mark.parametrize("writer", sorted(WRITERS))
+def test_no_writer_puts_the_key_in_its_file(echoed, writer):
+    """Acceptance: with a server that echoes the key, no file holds it (one check per writer)."""
+    files = sorted(echoed["out"].glob(WRITERS[writer]))
+    assert files, writer
+    for f in files:
+        assert KEY.encode() not in f.read_bytes(), f
+
+
+def test_the_error_tracebacks_hold_no_key(echoed):
+    assert echoed["errors"] and all(KEY not in t and "Traceback" in t for t in echoed["errors"].values())
+
+
+def test_the_logs_hold_no_key(echoed):
+    log = (echoed["out"] / "run.log").read_text()
+    assert "key ***" in log and KEY not in log
+    assert all(KEY not in text for text in echoed["printed"])
+
+
+def test_the_response_cache_and_home_hold_no_key(echoed):
+    assert list(echoed["cache"].rglob("*.json"))
+    for root in (echoed["out"], echoed["cache"], echoed["home"]):
         assert _files_holding(root, KEY.encode()) == [], root
 
 

@@ -10,6 +10,7 @@ import subprocess
 import time
 from pathlib import Path
 
+import pytest
 from helpers import CHEAP, cli, rows_of, subprocess_env
 
 
@@ -95,10 +96,12 @@ def test_sigterm_to_a_two_worker_run_leaves_no_process_and_keeps_rows(bench, tmp
     assert 1 <= len(rows) < 12
 
 
-def test_sigint_to_the_parent_alone_and_twice_keeps_rows_without_a_traceback(bench, tmp_path):
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_sigint_to_the_parent_alone_and_twice_keeps_rows_without_a_traceback(bench, tmp_path, workers):
     out = tmp_path / "run"
-    p = _start(bench, out)
+    p = _start(bench, out, "--workers", workers)
     _wait_for_rows(p, out, 1)
+    family = descendants(p.pid)
     p.send_signal(signal.SIGINT)
     time.sleep(0.05)
     if p.poll() is None:
@@ -106,3 +109,7 @@ def test_sigint_to_the_parent_alone_and_twice_keeps_rows_without_a_traceback(ben
     _, err = p.communicate(timeout=10)
     assert p.returncode == 130, err
     assert 1 <= len(_check_stopped(out, err, "SIGINT")) < 12
+    t0 = time.monotonic()
+    while any(alive(c) for c in family) and time.monotonic() - t0 < 10:
+        time.sleep(0.1)
+    assert not [c for c in family if alive(c)], "processes of the run outlived it"
