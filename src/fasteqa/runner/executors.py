@@ -266,19 +266,26 @@ class RayExecutor:
         limit = self.max_in_flight or max(1, int(2 * ray.cluster_resources().get("CPU", 1)))
         pending = list(reversed(tasks))
         in_flight: dict[Any, Any] = {}
-        while pending or in_flight:
-            while pending and len(in_flight) < limit:
-                task = pending.pop()
-                in_flight[remote.remote(fn, task)] = task
-            ready, _ = ray.wait(list(in_flight), num_returns=1)
-            for ref in ready:
-                task = in_flight.pop(ref)
-                try:
-                    row = ray.get(ref)
-                except (ray.exceptions.RayError, OSError) as e:
-                    on_failure(task, e)
-                    continue
-                on_result(task, row)
+        try:
+            while pending or in_flight:
+                while pending and len(in_flight) < limit:
+                    task = pending.pop()
+                    in_flight[remote.remote(fn, task)] = task
+                ready, _ = ray.wait(list(in_flight), num_returns=1)
+                for ref in ready:
+                    task = in_flight.pop(ref)
+                    try:
+                        row = ray.get(ref)
+                    except (ray.exceptions.RayError, OSError) as e:
+                        on_failure(task, e)
+                        continue
+                    on_result(task, row)
+        except BaseException:
+            # Interrupted (a signal, the circuit breaker): the tasks still running are cancelled.
+            for ref in in_flight:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
+            raise
 
 
 def _ray_call(fn: EpisodeFn, task: Any) -> dict:
