@@ -279,6 +279,7 @@ def _run_locked(
         force=opts.force,
         must_exist=opts.resume,
         keep_errors=opts.keep_errors,
+        wanted={(q.question_id, t) for t in range(opts.trials) for q in selected},
     )
     done = {rundir.row_key(r) for r in done_rows}
     tasks = _episode_tasks(out, config, opts, sim, selected, done)

@@ -165,3 +165,21 @@ def test_the_response_cache_and_home_hold_no_key(echoed):
 
 def _argv(bench: Path, out: Path, url: str) -> list[str]:
     return ["eval", "--benchmark", str(bench), "--out", str(out), "--quiet", *CHEAP, *openai_args(url)]
+
+
+def test_only_the_failures_a_command_runs_are_taken_out_of_results(tmp_path):
+    from fasteqa.evaluate import EvalOptions, run_evaluation
+    from test_evaluate import CHEAP as FAKE_CONFIG
+    from test_evaluate import FAKE, make_questions
+
+    qs = make_questions(4, with_boom=True)  # q001-boom fails every time
+    out = tmp_path / "run"
+    run_evaluation("b", out, FAKE_CONFIG, EvalOptions(components=FAKE, record=False), questions=qs)
+    # shard 0/2 (q000, q002) leaves the other shard's failure where it is
+    shard = run_evaluation(
+        "b", out, FAKE_CONFIG, EvalOptions(components=FAKE, record=False, shard=(0, 2)), questions=qs
+    )
+    assert shard.n_run == 0 and [r["question_id"] for r in rows_of(out) if r["error"]] == ["q001-boom"]
+    again = run_evaluation("b", out, FAKE_CONFIG, EvalOptions(components=FAKE, record=False), questions=qs)
+    assert again.n_run == 1 and len(rows_of(out)) == 4
+    assert [r["question_id"] for r in rows_of_file(out / rundir.RETRIED_JSONL)] == ["q001-boom"]

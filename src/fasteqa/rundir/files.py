@@ -19,7 +19,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -265,6 +265,7 @@ def prepare(
     force: bool = False,
     must_exist: bool = False,
     keep_errors: bool = False,
+    wanted: Collection[tuple[str, int]] | None = None,
 ) -> list[dict[str, Any]]:
     """Create or reopen a run directory; return the rows already finished there.
 
@@ -273,7 +274,8 @@ def prepare(
     which moves the old results.jsonl aside (results.<time>.jsonl) and starts the run over.
     ``must_exist`` (``--resume``) refuses a directory that holds no run. Rows of episodes that
     ended in error are taken out of results.jsonl (kept in retried.jsonl) so that they run again,
-    unless ``keep_errors``.
+    unless ``keep_errors``; with ``wanted`` (the (question_id, trial) pairs this command runs),
+    only theirs (another shard's failures stay until that shard is rerun).
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
@@ -296,9 +298,12 @@ def prepare(
             res_path.rename(out_dir / f"results.{stamp}.jsonl")
         if not diff:
             rows = dedupe(read_results(res_path, repair=True))
-            if not keep_errors and any(r.get("error") for r in rows):
-                failed = [r for r in rows if r.get("error")]
-                rows = [r for r in rows if not r.get("error")]
+            def retried(r: Mapping[str, Any]) -> bool:
+                return bool(r.get("error")) and (wanted is None or row_key(r) in wanted)
+
+            if not keep_errors and any(retried(r) for r in rows):
+                failed = [r for r in rows if retried(r)]
+                rows = [r for r in rows if not retried(r)]
                 with open(out_dir / RETRIED_JSONL, "a", encoding="utf-8") as f:
                     f.writelines(dumps_row(r) + "\n" for r in failed)
                 rewrite_results(res_path, rows)
