@@ -197,6 +197,27 @@ def _non_finite(value: Any) -> bool:
     return False
 
 
+def _field_default(f: dataclasses.Field, default: Any) -> Any:
+    """The value of field ``f`` in ``default``, or the field's own default when there is no
+    default instance (a settings class without usable defaults)."""
+    if default is not None:
+        return getattr(default, f.name)
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        try:
+            return f.default_factory()
+        except Exception:  # noqa: BLE001 - a factory that needs more: no default to compare
+            return None
+    return None
+
+
+def build_checked(cls: type, data: Mapping[str, Any], prefix: str = "") -> Any:
+    """``cls(**data)`` with every value checked against the field types first (ConfigError
+    naming the key: ``prefix`` + field name), sub-sections built the same way."""
+    return _from_dict(cls, data, None, prefix)
+
+
 def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) -> Any:
     if not isinstance(data, Mapping):
         raise ConfigError(f"config section {prefix or '<root>'!r} must be a mapping, got {data!r}")
@@ -209,7 +230,7 @@ def _from_dict(cls: type, data: Mapping[str, Any], default: Any, prefix: str) ->
     for f in dataclasses.fields(cls):
         if f.name not in data:
             continue
-        value, sub_default = data[f.name], getattr(default, f.name)
+        value, sub_default = data[f.name], _field_default(f, default)
         key = prefix + f.name
         if not (dataclasses.is_dataclass(sub_default) and isinstance(value, Mapping)) and _non_finite(value):
             raise ConfigError(f"{key} must be a finite number, got {value!r}")

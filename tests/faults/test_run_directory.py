@@ -138,6 +138,7 @@ def test_episode_folders_do_not_collide_and_the_report_links_each_row(tmp_path):
         ("camera.hfov_deg=wide", "camera.hfov_deg must be a number, got 'wide'"),
         ("agent.chain_of_thought=1", "agent.chain_of_thought must be true or false, got 1"),
         ("perception.openai.timeout_s=-Infinity", "perception.openai.timeout_s must be a finite number"),
+        ('perception.hf={"clip_model": 5}', "perception.hf.clip_model must be a string or null, got 5"),
     ],
 )
 def test_typed_set_refuses_in_one_line(override, message, bench, tmp_path, capsys):

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from fasteqa.config import check_choice, check_positive, check_range
+from fasteqa.config import build_checked, check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES
 from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
@@ -200,10 +200,8 @@ class PerceptionConfig:
 
 
 def _build(cls: type, values: Mapping[str, Any], name: str) -> Any:
-    try:
-        return cls(**values)
-    except TypeError as e:
-        raise ConfigError(f"invalid perception.{name} settings {dict(values)!r}: {e}") from e
+    # Field types are checked (and unknown keys refused) before the class sees the values.
+    return build_checked(cls, values, f"perception.{name}.")
 
 
 
