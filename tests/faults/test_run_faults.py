@@ -183,3 +183,22 @@ def test_only_the_failures_a_command_runs_are_taken_out_of_results(tmp_path):
     again = run_evaluation("b", out, FAKE_CONFIG, EvalOptions(components=FAKE, record=False), questions=qs)
     assert again.n_run == 1 and len(rows_of(out)) == 4
     assert [r["question_id"] for r in rows_of_file(out / rundir.RETRIED_JSONL)] == ["q001-boom"]
+
+
+def test_preflight_stops_a_hanging_endpoint_quickly(server, bench, tmp_path, capsys):
+    server.mode, server.hang_s = "hang", 10.0
+    argv = ["eval", "--benchmark", str(bench), "--out", str(tmp_path / "r"), "--quiet", *CHEAP]
+    argv += openai_args(server.url, timeout_s=0.5, retries=0)
+    assert main(argv) == 2
+    line = one_line_error(capsys.readouterr().err)
+    assert "pre-flight" in line and "(timeout)" in line and server.url in line
+
+
+def test_malformed_bodies_to_the_parser_fall_back_and_the_episode_runs(server, bench, tmp_path):
+    server.mode = "malformed"
+    argv = ["eval", "--benchmark", str(bench), "--out", str(tmp_path / "r"), "--quiet", "--limit", "1"]
+    argv += [*CHEAP, "--no-preflight", *openai_args(server.url, retries=1)]
+    argv += ["--set", "perception.reasoner=semantic"]  # the parser alone on the faulty server
+    assert main(argv) == 0
+    (row,) = rows_of(tmp_path / "r")
+    assert row["error"] is None and server.requests == 2  # asked again once, then the lexical parser
