@@ -71,6 +71,17 @@ class AgentConfig:
     """Never stop before this many exploration steps."""
     obstruction_depth_m: float = 0.35
     """A view whose central median depth is below this (or blank) triggers a turn."""
+    slide_on_collision: bool = True
+    """A move blocked by an obstacle slides along it (tries the leg's x and y components), as
+    Habitat's sliding navigation does; False stops at the first collision."""
+    bump_radius_m: float = 0.15
+    """A blocked move marks a disc of this radius where it bumped as not traversable in the map,
+    so that the next paths go round the obstacle the map missed (0 disables it)."""
+    blocked_retries: int = 3
+    """A goal is dropped after this many blocked moves toward it (the reference drops it at once)."""
+    blocked_goal_radius_m: float = 0.3
+    """A dropped blocked goal takes the openings and frontiers centred within this distance with
+    it (reached goals drop those within ``mapping.visited_radius_m``)."""
     chain_of_thought: bool = True
     """Answer with a chain-of-thought prompt (False for the paper's ablation)."""
 
@@ -96,4 +107,8 @@ class AgentConfig:
             raise ConfigError(f"agent.local_max_turns must be an integer >= 0, got {self.local_max_turns!r}")
         check_range("agent.local_revisit_m", self.local_revisit_m, 0.0, 100.0)
         check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
+        check_range("agent.bump_radius_m", self.bump_radius_m, 0.0, 10.0)
+        if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:
+            raise ConfigError(f"agent.blocked_retries must be an integer >= 1, got {self.blocked_retries!r}")
+        check_range("agent.blocked_goal_radius_m", self.blocked_goal_radius_m, 0.0, 100.0)
         check_range("agent.obstruction_depth_m", self.obstruction_depth_m, 0.0, 10.0)

@@ -75,6 +75,7 @@ class Episode:
         self.stopped, self.stop_reason = False, "budget"
         self._pending: StepRecord | None = None
         self._memory_changed = False
+        self._blocks: Counter = Counter()  # blocked moves per goal
 
     @property
     def frame(self) -> int:
@@ -141,13 +142,22 @@ class Episode:
         """Execute a move (leg by leg, collision-checked by the simulator) or a turn; observe."""
         with self.timer("render"):
             if action.kind == ActionKind.MOVE:
-                moved, blocked = follow(self.sim, action.legs_xy, self.config.max_step_m)
+                cfg = self.config
+                moved, blocked, bump = follow(
+                    self.sim, action.legs_xy, cfg.max_step_m, cfg.slide_on_collision
+                )
                 self.path_length_m += moved
+                if bump is not None and cfg.bump_radius_m > 0:
+                    self.mapper.mark_blocked(bump, cfg.bump_radius_m)  # paths go round it from now on
                 goal = action.frontier_xy
-                if goal is not None and (
-                    blocked or math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0
-                ):
-                    self.mapper.mark_visited(goal)  # reached, or blocked: do not head there again
+                if goal is not None and math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0:
+                    self.mapper.mark_visited(goal)  # reached: do not head there again
+                elif goal is not None and blocked:
+                    key = (round(goal[0], 1), round(goal[1], 1))
+                    self._blocks[key] += 1
+                    if self._blocks[key] >= cfg.blocked_retries:
+                        # Drop this goal only, not the openings and frontiers around it.
+                        self.mapper.mark_visited(goal, cfg.blocked_goal_radius_m)
                 self.obs = self.sim.observe()
             else:
                 self.obs = self.sim.turn(action.turn_rad)
@@ -206,16 +216,43 @@ class Episode:
         return result
 
 
-def follow(sim: Simulator, legs_xy: np.ndarray, max_step_m: float) -> tuple[float, bool]:
-    """Walk the legs of a planned move in straight lines; stop at the first collision.
-    Returns the distance walked and whether the move was blocked with little progress."""
+def follow(
+    sim: Simulator, legs_xy: np.ndarray, max_step_m: float, slide: bool = False
+) -> tuple[float, bool, tuple[float, float] | None]:
+    """Walk the legs of a planned move in straight lines; stop at the first collision (with
+    ``slide``, a blocked leg first tries its x and y components, sliding along the obstacle).
+    Returns the distance walked, whether the move was blocked with little progress, and where
+    it bumped (0.3 m ahead of where it stopped, toward the leg's end; None when not blocked)."""
     moved = 0.0
     for x, y in legs_xy:
         res = sim.move_to(float(x), float(y), max_step_m=max(max_step_m - moved, 0.0))
         moved += res.distance_m
-        if res.collided:
-            return moved, moved < 0.1
-    return moved, False
+        blocked = res.collided
+        if blocked and slide:
+            slid, blocked = _slide(sim, float(x), float(y), max(max_step_m - moved, 0.0))
+            moved += slid
+        if blocked:
+            q = sim.pose
+            d = math.hypot(x - q.x, y - q.y)
+            bump = None if d < 1e-6 else (q.x + 0.3 * (x - q.x) / d, q.y + 0.3 * (y - q.y) / d)
+            return moved, moved < 0.1, bump
+    return moved, False, None
+
+
+def _slide(sim: Simulator, x: float, y: float, left_m: float) -> tuple[float, bool]:
+    """After a collision: move along the larger, then the smaller axis component of what is
+    left of the leg to (x, y). Returns (distance moved, still short of (x, y))."""
+    p = sim.pose
+    x_first = abs(x - p.x) >= abs(y - p.y)
+    moved = 0.0
+    for along_x in (x_first, not x_first):
+        q = sim.pose
+        tx, ty = (x, q.y) if along_x else (q.x, y)
+        if math.hypot(tx - q.x, ty - q.y) < 0.05 or left_m - moved <= 0:
+            continue
+        moved += sim.move_to(tx, ty, max_step_m=left_m - moved).distance_m
+    q = sim.pose
+    return moved, math.hypot(x - q.x, y - q.y) > 0.15
 
 
 def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:

@@ -157,9 +157,12 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
     best, best_d = None, math.inf
     for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
         cells = np.argwhere(labels == k)
+        cells = cells[~mapper.visited_cells(cells)]  # the nearest cell not given up on yet
+        if len(cells) == 0:
+            continue
         cell = cells[int(np.argmin(np.abs(cells - here).sum(axis=1)))]
         d = float(np.abs(cell - here).sum())
-        if d < best_d and not mapper.is_visited(mapper.to_world((int(cell[0]), int(cell[1])))):
+        if d < best_d:
             best, best_d = cell, d
     if best is None:
         return detached_floor_step(mapper, pose, max_step_m)
@@ -190,10 +193,13 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
     best, best_d = None, math.inf
     for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
         cells = np.argwhere(labels == k)
+        cells = cells[~mapper.visited_cells(cells)]
+        if len(cells) == 0:
+            continue
         cell = cells[int(np.argmin(((cells - here) ** 2).sum(axis=1)))]
         xy = mapper.to_world((int(cell[0]), int(cell[1])))
         d = math.dist(xy, (pose.x, pose.y))
-        if d < best_d and not mapper.is_visited(xy):
+        if d < best_d:
             best, best_d = xy, d
     if best is None:
         return None

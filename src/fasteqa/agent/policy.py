@@ -23,6 +23,7 @@ from fasteqa.agent.exploration import (
     FrontierStrategy,
     PlainFrontiers,
     StepContext,
+    detached_floor_step,
     global_step,
     move_along,
     unseen_space_step,
@@ -110,7 +111,12 @@ class FastEQAPolicy:
                 turn_rad=math.pi / 2,
                 note="no goal in the map; looking around",
             )
-        return unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
+        step = self.config.max_step_m
+        return (
+            unseen_space_step(ctx.mapper, ctx.pose, step)
+            or detached_floor_step(ctx.mapper, ctx.pose, step)
+            or action
+        )
 
 
 @dataclass

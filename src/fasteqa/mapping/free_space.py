@@ -94,6 +94,7 @@ class GridMaps:
         self.occupied = np.zeros(self.shape, dtype=bool)
         self.free = np.zeros(self.shape, dtype=bool)
         self.init_disc = np.zeros(self.shape, dtype=bool)
+        self.blocked = np.zeros(self.shape, dtype=bool)  # where a move bumped into something
         self.clear = np.zeros(self.shape, dtype=bool)  # traversable eroded by the agent radius
         self.observed_box: tuple[int, int, int, int] | None = None
         self._k_ground_end = volume.height_to_index(config.floor_clearance_m)
@@ -108,7 +109,7 @@ class GridMaps:
         """Follow ``TSDFVolume.pad_xy``: grow every map by the same cells (new cells unobserved).
         The erosion next to the old border stays exact: outside was not traversable either."""
         pad = ((before[0], after[0]), (before[1], after[1]))
-        for name in ("occupied", "free", "init_disc", "clear"):
+        for name in ("occupied", "free", "init_disc", "blocked", "clear"):
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=False))
         self.shape = self.occupied.shape
         if self.observed_box is not None:
@@ -127,6 +128,20 @@ class GridMaps:
         self.observed_box = union_box(self.observed_box, box)
         return box
 
+    def set_blocked(self, cell: tuple[int, int], radius_cells: float) -> tuple[int, int, int, int]:
+        """Mark the disc of ``radius_cells`` around ``cell`` not traversable (a move bumped into
+        an obstacle the map does not show); returns its box, to be refreshed."""
+        off = disc_offsets(radius_cells) + np.asarray(cell, dtype=np.int64)
+        ok = (off[:, 0] >= 0) & (off[:, 0] < self.shape[0]) & (off[:, 1] >= 0) & (off[:, 1] < self.shape[1])
+        off = off[ok]
+        self.blocked[off[:, 0], off[:, 1]] = True
+        return grow_box((cell[0], cell[0] + 1, cell[1], cell[1] + 1), int(np.ceil(radius_cells)), self.shape)
+
+    def traversable(self, box: tuple[int, int, int, int]) -> np.ndarray:
+        """(free or the initial disc) and not blocked, inside ``box``."""
+        i0, i1, j0, j1 = box
+        return (self.free[i0:i1, j0:j1] | self.init_disc[i0:i1, j0:j1]) & ~self.blocked[i0:i1, j0:j1]
+
     def refresh(self, box: tuple[int, int, int, int]) -> None:
         """Recompute column maps inside ``box`` (i0, i1, j0, j1) and the safe erosion around it."""
         i0, i1, j0, j1 = box
@@ -139,7 +154,7 @@ class GridMaps:
         r = int(np.ceil(self._radius_cells))
         outer = grow_box(box, 2 * r, self.shape)
         oi0, oi1, oj0, oj1 = outer
-        trav = self.free[oi0:oi1, oj0:oj1] | self.init_disc[oi0:oi1, oj0:oj1]
+        trav = self.traversable(outer)
         eroded = ndimage.binary_erosion(trav, structure=self._erosion, border_value=0) if r > 0 else trav
         # Cells within r of the outer edge may be wrong (the window hides their neighbours): keep
         # only the box grown by r, which is exact because the window extends r beyond it.
@@ -155,7 +170,7 @@ class GridMaps:
         if self.observed_box is None:
             return out
         i0, i1, j0, j1 = self.observed_box
-        trav = self.free[i0:i1, j0:j1] | self.init_disc[i0:i1, j0:j1]
+        trav = self.traversable(self.observed_box)
         seed = nearest_true(trav, (cell[0] - i0, cell[1] - j0), search_radius_cells)
         if seed is None:
             return out

@@ -90,7 +90,9 @@ class Mapper:
         self._dirty: tuple[int, int, int, int] | None = None
         self._maps: Maps2D | None = None
         self._agent_cell: tuple[int, int] | None = None
-        self._visited: list[tuple[float, float]] = []  # mark_visited points: their clusters are done
+        # mark_visited points and their radii: clusters centred within the radius are done.
+        self._visited: list[tuple[float, float]] = []
+        self._visited_r: list[float] = []
         self._trail: list[tuple[float, float]] = []  # agent positions, for the "far from visited" term
         self._doorways: list[Frontier] | None = None
         self._frontiers: list[Frontier] | None = None
@@ -188,16 +190,37 @@ class Mapper:
         return self._maps
 
     # ------------------------------------------------------------------ goals
-    def mark_visited(self, xy: tuple[float, float]) -> None:
-        """Doorways and frontiers within ``visited_radius_m`` of ``xy`` are done."""
+    def mark_visited(self, xy: tuple[float, float], radius_m: float | None = None) -> None:
+        """Doorways and frontiers within ``radius_m`` (default ``visited_radius_m``) of ``xy`` are
+        done."""
         self._visited.append((float(xy[0]), float(xy[1])))
+        self._visited_r.append(self.config.visited_radius_m if radius_m is None else float(radius_m))
         self._doorways = None
         self._frontiers = None
 
+    def mark_blocked(self, xy: tuple[float, float], radius_m: float) -> None:
+        """A move bumped into something at ``xy``: cells within ``radius_m`` stop being
+        traversable (from the next ``update``), so paths go round what the map missed."""
+        cell = self.to_cell(xy)
+        if self._inside(cell):
+            box = self.grid.set_blocked(cell, radius_m / self.config.voxel_size_m)
+            self._dirty = union_box(self._dirty, box)
+
     def is_visited(self, xy: tuple[float, float]) -> bool:
-        """Whether ``xy`` lies within visited_radius_m of a place passed to ``mark_visited``."""
-        r = self.config.visited_radius_m
-        return any(math.dist(xy, p) < r for p in self._visited)
+        """Whether ``xy`` lies within the radius of a place passed to ``mark_visited``."""
+        return any(math.dist(xy, p) < r for p, r in zip(self._visited, self._visited_r, strict=True))
+
+    def visited_cells(self, cells: np.ndarray) -> np.ndarray:
+        """(K,) bool: which cells ((K, 2) int) have their centre in a ``mark_visited`` radius."""
+        cells = np.asarray(cells).reshape(-1, 2)
+        out = np.zeros(len(cells), dtype=bool)
+        if not self._visited or len(cells) == 0:
+            return out
+        v = self.config.voxel_size_m
+        xy = np.asarray(self.origin) + (cells + 0.5) * v
+        for p, r in zip(self._visited, self._visited_r, strict=True):
+            out |= ((xy[:, 0] - p[0]) ** 2 + (xy[:, 1] - p[1]) ** 2) < r * r
+        return out
 
     def _distance_to_places(self, xy: tuple[float, float]) -> float:
         places = self._visited + self._trail
