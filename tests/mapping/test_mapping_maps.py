@@ -189,3 +189,18 @@ def test_growing_map_equals_a_fixed_map_on_the_same_lattice():
         assert np.array_equal(part, getattr(b, name)), name
         assert getattr(a, name).sum() == part.sum(), name  # nothing outside the grown map
     assert [f.center_xy for f in fixed.doorways()] == [f.center_xy for f in grown.doorways()]
+
+
+def test_doorway_run_kernels_match_the_numpy_reference():
+    from fasteqa.mapping import doorways as dw
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        shape = tuple(int(v) for v in rng.integers(1, 40, size=2))
+        free = rng.random(shape) < 0.6
+        occupied = ~free & (rng.random(shape) < 0.7)
+        for axis in (0, 1):
+            np.testing.assert_array_equal(dw._bounded_width(free, occupied, axis),
+                                          dw._bounded_width_np(free, occupied, axis))
+            for n in (1, 3, 7):
+                np.testing.assert_array_equal(dw._short_runs(free, n, axis), dw._short_runs_np(free, n, axis))

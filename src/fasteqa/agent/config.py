@@ -82,6 +82,10 @@ class AgentConfig:
     blocked_goal_radius_m: float = 0.3
     """A dropped blocked goal takes the openings and frontiers centred within this distance with
     it (reached goals drop those within ``mapping.visited_radius_m``)."""
+    explored_second_looks: int = 2
+    """Times per episode that, with no goal and no fallback left, the goals reached are forgotten
+    and the map's doorways and frontiers are tried again before the house counts as explored (0:
+    declare it at once, as the reference does)."""
     chain_of_thought: bool = True
     """Answer with a chain-of-thought prompt (False for the paper's ablation)."""
 
@@ -111,4 +115,8 @@ class AgentConfig:
         if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:
             raise ConfigError(f"agent.blocked_retries must be an integer >= 1, got {self.blocked_retries!r}")
         check_range("agent.blocked_goal_radius_m", self.blocked_goal_radius_m, 0.0, 100.0)
+        if not isinstance(self.explored_second_looks, int) or self.explored_second_looks < 0:
+            raise ConfigError(
+                f"agent.explored_second_looks must be an integer >= 0, got {self.explored_second_looks!r}"
+            )
         check_range("agent.obstruction_depth_m", self.obstruction_depth_m, 0.0, 10.0)

@@ -27,17 +27,28 @@ from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
 @dataclass
 class StageTimer:
-    """Accumulates wall time per stage; ``lap()`` returns and resets the per-step totals."""
+    """Accumulates wall time per stage; ``lap()`` returns and resets the per-step totals. Stages
+    nest: time spent in an inner stage (a perception model called while planning) counts for the
+    inner stage only."""
 
     step: Counter = field(default_factory=Counter)
+    _open: list = field(default_factory=list)  # [stage, start] of the stages entered, innermost last
 
     @contextmanager
     def __call__(self, stage: str):
-        t0 = time.perf_counter()
+        now = time.perf_counter()
+        if self._open:
+            outer = self._open[-1]
+            self.step[outer[0]] += now - outer[1]
+        self._open.append([stage, now])
         try:
             yield
         finally:
-            self.step[stage] += time.perf_counter() - t0
+            now = time.perf_counter()
+            inner = self._open.pop()
+            self.step[inner[0]] += now - inner[1]
+            if self._open:
+                self._open[-1][1] = now
 
     def lap(self) -> dict[str, float]:
         out = {s: round(self.step[s], 6) for s in STAGES}
@@ -95,7 +106,7 @@ class Episode:
             clip = p.target_relevance.score(obs, [target.text for target in self.parsed.targets])
             vqa = p.question_relevance.p_yes(obs, self.task.question)
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
-        ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms)
+        ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t)
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
             self.policy.observe(ctx)

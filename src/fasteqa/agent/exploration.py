@@ -8,7 +8,8 @@ fallbacks look for floor never seen, or seen but cut off from the agent's island
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -49,6 +50,12 @@ class StepContext:
     mapper: Mapper
     parsed: ParsedQuestion
     rooms_seen: Sequence[RoomDetection]
+    timer: Callable[[str], AbstractContextManager] | None = None
+    """``timer("perception")`` around a model call made while planning (the room heatmap), so
+    that its time is not counted as planning; None: not timed."""
+
+    def timed(self, stage: str) -> AbstractContextManager:
+        return self.timer(stage) if self.timer is not None else nullcontext()
 
 
 def move_along(path: PlannedPath, max_step_m: float, step_type: str, **kwargs) -> Action:

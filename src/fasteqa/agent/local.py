@@ -15,21 +15,27 @@ from fasteqa.records import ActionKind, StepType
 from fasteqa.types import Observation
 
 
-def room_goal(obs: Observation, heat: np.ndarray, threshold: float) -> tuple[float, float] | None:
-    """Heatmap -> threshold -> largest contour -> centroid -> back-projected with depth (world xy)."""
-    mask = heat >= threshold
+def room_goal(
+    obs: Observation, heat: np.ndarray, threshold: float, stride: int = 4
+) -> tuple[float, float] | None:
+    """Heatmap -> threshold -> largest contour -> centroid -> back-projected with depth (world xy).
+    The contour is found on every ``stride``-th pixel (the centroid of a room-sized blob moves by
+    under a pixel; the labelling is stride² cheaper)."""
+    s = max(1, int(stride))
+    mask = heat[::s, ::s] >= threshold
     labels, n = ndimage.label(mask)
     if n == 0:
         return None
     sizes = np.bincount(labels.ravel())[1:]
+    depth = obs.depth[::s, ::s][: mask.shape[0], : mask.shape[1]]
     blob = labels == (int(np.argmax(sizes)) + 1)
-    vs, us = np.nonzero(blob & (obs.depth > 0))
+    vs, us = np.nonzero(blob & (depth > 0))
     if len(us) == 0:
         return None
     cu, cv = us.mean(), vs.mean()
     nearest = int(np.argmin((us - cu) ** 2 + (vs - cv) ** 2))  # the centroid may lie outside the blob
-    u, v = int(us[nearest]), int(vs[nearest])
-    d = float(np.median(obs.depth[vs, us]))  # robust depth of the blob, not of one pixel
+    u, v = us[nearest] * s + (s - 1) / 2, vs[nearest] * s + (s - 1) / 2  # the strided cell centre
+    d = float(np.median(depth[vs, us]))  # robust depth of the blob, not of one pixel
     K = obs.K
     p_cam = np.array([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d, 1.0])
     p_world = obs.T_world_camera @ p_cam
@@ -67,7 +73,8 @@ class LocalRelevance:
         for det in ctx.rooms_seen:
             if det.room not in ctx.parsed.rooms or det.confidence < cfg.min_room_confidence:
                 continue
-            heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
+            with ctx.timed("perception"):  # the room_heatmap role is a model, not planning
+                heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
             h, w = heat.shape
             lower_centre = heat[int(h * 0.6) :, int(w * 0.25) : int(w * 0.75)]
             if (

@@ -77,9 +77,11 @@ class FastEQAPolicy:
     explores: bool = True
     _turns_left: int = 0
     _look_spots: list[tuple[float, float]] = field(default_factory=list)
+    _second_looks: int = 0
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
         self._turns_left = 0
+        self._second_looks = 0
         self._look_spots.clear()
         if self.local is not None:
             self.local.reset()
@@ -112,11 +114,25 @@ class FastEQAPolicy:
                 note="no goal in the map; looking around",
             )
         step = self.config.max_step_m
-        return (
-            unseen_space_step(ctx.mapper, ctx.pose, step)
-            or detached_floor_step(ctx.mapper, ctx.pose, step)
-            or action
+        fallback = unseen_space_step(ctx.mapper, ctx.pose, step) or detached_floor_step(
+            ctx.mapper, ctx.pose, step
         )
+        if fallback is not None:
+            return fallback
+        # Before declaring the house explored: forget the goals reached (their radius may have
+        # hidden an opening beside them) and look at the map's goals once more.
+        if self._second_looks < self.config.explored_second_looks and ctx.mapper.forget_visited():
+            self._second_looks += 1
+            ctx.mapper.update((ctx.pose.x, ctx.pose.y))  # the island without the bump marks
+            again = global_step(ctx.mapper, self.strategy, ctx.pose, step)
+            if again.kind != ActionKind.DONE:
+                return again
+            fallback = unseen_space_step(ctx.mapper, ctx.pose, step) or detached_floor_step(
+                ctx.mapper, ctx.pose, step
+            )
+            if fallback is not None:
+                return fallback
+        return action
 
 
 @dataclass

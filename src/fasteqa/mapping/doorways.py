@@ -37,9 +37,8 @@ def _runs(mask: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     return prev, nxt
 
 
-def _bounded_width(free: np.ndarray, occupied: np.ndarray, axis: int) -> np.ndarray:
-    """Width (cells) of the free run along ``axis`` holding each free cell when occupied cells
-    bound it at both ends; 0 elsewhere (non-free cells, runs ending in unknown or the edge)."""
+def _bounded_width_np(free: np.ndarray, occupied: np.ndarray, axis: int) -> np.ndarray:
+    """NumPy reference of ``_bounded_width`` (the tests compare them)."""
     n = free.shape[axis]
     prev, nxt = _runs(free, axis)
     prev_occ = np.take_along_axis(occupied, np.clip(prev, 0, n - 1), axis=axis) & (prev >= 0)
@@ -47,10 +46,65 @@ def _bounded_width(free: np.ndarray, occupied: np.ndarray, axis: int) -> np.ndar
     return np.where(free & prev_occ & next_occ, nxt - prev - 1, 0)
 
 
-def _short_runs(mask: np.ndarray, max_length: int, axis: int) -> np.ndarray:
-    """Cells of ``mask`` whose run of True cells along ``axis`` is at most ``max_length`` long."""
+def _short_runs_np(mask: np.ndarray, max_length: int, axis: int) -> np.ndarray:
+    """NumPy reference of ``_short_runs``."""
     prev, nxt = _runs(mask, axis)
     return mask & (nxt - prev - 1 <= max_length)
+
+
+@numba.njit(cache=True)
+def _bounded_width_rows(free, occupied):  # pragma: no cover - compiled
+    """_bounded_width along axis 0 (runs down each column j), one pass."""
+    n, m = free.shape
+    out = np.zeros((n, m), dtype=np.int64)
+    for j in range(m):
+        i = 0
+        while i < n:
+            if not free[i, j]:
+                i += 1
+                continue
+            a = i
+            while i < n and free[i, j]:
+                i += 1
+            if a > 0 and i < n and occupied[a - 1, j] and occupied[i, j]:
+                for k in range(a, i):
+                    out[k, j] = i - a
+    return out
+
+
+@numba.njit(cache=True)
+def _short_runs_rows(mask, max_length):  # pragma: no cover - compiled
+    """_short_runs along axis 0, one pass."""
+    n, m = mask.shape
+    out = np.zeros((n, m), dtype=np.bool_)
+    for j in range(m):
+        i = 0
+        while i < n:
+            if not mask[i, j]:
+                i += 1
+                continue
+            a = i
+            while i < n and mask[i, j]:
+                i += 1
+            if i - a <= max_length:
+                for k in range(a, i):
+                    out[k, j] = True
+    return out
+
+
+def _bounded_width(free: np.ndarray, occupied: np.ndarray, axis: int) -> np.ndarray:
+    """Width (cells) of the free run along ``axis`` holding each free cell when occupied cells
+    bound it at both ends; 0 elsewhere (non-free cells, runs ending in unknown or the edge)."""
+    if axis == 0:
+        return _bounded_width_rows(free, occupied)
+    return _bounded_width_rows(free.T, occupied.T).T
+
+
+def _short_runs(mask: np.ndarray, max_length: int, axis: int) -> np.ndarray:
+    """Cells of ``mask`` whose run of True cells along ``axis`` is at most ``max_length`` long."""
+    if axis == 0:
+        return _short_runs_rows(mask, int(max_length))
+    return _short_runs_rows(mask.T, int(max_length)).T
 
 
 def doorway_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int,

@@ -198,6 +198,25 @@ class Mapper:
         self._doorways = None
         self._frontiers = None
 
+    def forget_visited(self) -> int:
+        """Forget the places marked with the default radius (goals reached), keep those marked
+        with another radius (goals given up on), and clear the ``mark_blocked`` marks (from the
+        next ``update``); returns how many places and marks were forgotten. For a second look
+        before exploration is declared finished: a reached goal's radius may have hidden an
+        opening next to it, and a bump mark may have closed a doorway in the map."""
+        d = self.config.visited_radius_m
+        bumps = 0
+        if self.grid.blocked.any() and self.grid.observed_box is not None:
+            bumps = 1
+            self.grid.blocked[:] = False
+            self._dirty = union_box(self._dirty, self.grid.observed_box)
+        keep = [k for k, r in enumerate(self._visited_r) if r != d]
+        n = len(self._visited) - len(keep)
+        self._visited = [self._visited[k] for k in keep]
+        self._visited_r = [self._visited_r[k] for k in keep]
+        self._doorways, self._frontiers = None, None
+        return n + bumps
+
     def mark_blocked(self, xy: tuple[float, float], radius_m: float) -> None:
         """A move bumped into something at ``xy``: cells within ``radius_m`` stop being
         traversable (from the next ``update``), so paths go round what the map missed."""
