@@ -8,7 +8,7 @@ fallbacks look for floor never seen, or seen but cut off from the agent's island
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Protocol
@@ -88,8 +88,8 @@ class FrontierStrategy(Protocol):
 
     name: str
 
-    def candidates(self, mapper: Mapper) -> list[Frontier]:
-        """Goals best first (empty when the house is explored)."""
+    def candidates(self, mapper: Mapper) -> Iterable[Frontier]:
+        """Goals best first (empty when the house is explored); may be lazy."""
         ...
 
 
@@ -111,8 +111,10 @@ class DoorwayFrontiers:
 
     name = "doorways"
 
-    def candidates(self, mapper: Mapper) -> list[Frontier]:
-        return [f for f in mapper.doorways() if leads_somewhere(mapper, f)] + mapper.frontiers()
+    def candidates(self, mapper: Mapper) -> Iterator[Frontier]:
+        # Lazily: the frontiers are only computed when no doorway can be walked to.
+        yield from (f for f in mapper.doorways() if leads_somewhere(mapper, f))
+        yield from mapper.frontiers()
 
 
 class PlainFrontiers:

@@ -17,6 +17,8 @@ of everything observed so far.
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 from scipy import ndimage
@@ -50,11 +52,18 @@ def _columns_kernel(tsdf, weight, box, k_ground_end, k_obst_end, k_free, occupie
 
 
 def disc_offsets(radius_cells: float) -> np.ndarray:
-    """(M, 2) int offsets (di, dj) with di² + dj² <= radius², (0, 0) included."""
+    """(M, 2) int offsets (di, dj) with di² + dj² <= radius², (0, 0) included (read-only, cached)."""
+    return _disc_offsets(float(radius_cells))
+
+
+@functools.lru_cache(maxsize=64)
+def _disc_offsets(radius_cells: float) -> np.ndarray:
     r = int(np.floor(radius_cells + 1e-9))
     di, dj = np.mgrid[-r:r + 1, -r:r + 1]
     keep = di * di + dj * dj <= radius_cells * radius_cells + 1e-9
-    return np.stack([di[keep], dj[keep]], axis=1).astype(np.int64)
+    out = np.stack([di[keep], dj[keep]], axis=1).astype(np.int64)
+    out.setflags(write=False)
+    return out
 
 
 def disc_structure(radius_cells: float) -> np.ndarray:
