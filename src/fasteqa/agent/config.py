@@ -65,6 +65,10 @@ class AgentConfig:
     """In-room turns before the room is marked explored."""
     local_revisit_m: float = 2.0
     """A room approached or spun in within this distance is not approached again."""
+    room_prior_weight: float = 2.0
+    """Doorway score bonus toward relevant rooms seen from outside: + this / (1 + distance in
+    metres from the opening to the nearest such sighting). 0 ranks openings by the reference
+    score alone."""
     stop_check_min_score: float = 0.5
     """Ask the stop decider outside the in-room spin only when the best memory score reaches this."""
     min_steps_before_stop: int = 1
@@ -110,6 +114,7 @@ class AgentConfig:
         if not isinstance(self.local_max_turns, int) or self.local_max_turns < 0:
             raise ConfigError(f"agent.local_max_turns must be an integer >= 0, got {self.local_max_turns!r}")
         check_range("agent.local_revisit_m", self.local_revisit_m, 0.0, 100.0)
+        check_range("agent.room_prior_weight", self.room_prior_weight, 0.0, 100.0)
         check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
         check_range("agent.bump_radius_m", self.bump_radius_m, 0.0, 10.0)
         if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:

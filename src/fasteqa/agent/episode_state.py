@@ -87,6 +87,7 @@ class Episode:
         self._pending: StepRecord | None = None
         self._memory_changed = False
         self._blocks: Counter = Counter()  # blocked moves per goal
+        self._blocked_at: dict[tuple[float, float], tuple[float, float]] = {}  # where the last one stopped
 
     @property
     def frame(self) -> int:
@@ -165,8 +166,12 @@ class Episode:
                     self.mapper.mark_visited(goal)  # reached: do not head there again
                 elif goal is not None and blocked:
                     key = (round(goal[0], 1), round(goal[1], 1))
+                    here = (self.sim.pose.x, self.sim.pose.y)
+                    again = key in self._blocked_at and math.dist(self._blocked_at[key], here) < 0.2
+                    self._blocked_at[key] = here
                     self._blocks[key] += 1
-                    if self._blocks[key] >= cfg.blocked_retries:
+                    # Blocked twice from the same spot: the same move would be blocked again.
+                    if again or self._blocks[key] >= cfg.blocked_retries:
                         # Drop this goal only, not the openings and frontiers around it.
                         self.mapper.mark_visited(goal, cfg.blocked_goal_radius_m)
                 self.obs = self.sim.observe()

@@ -107,13 +107,30 @@ def leads_somewhere(
 
 
 class DoorwayFrontiers:
-    """FAST-EQA's global relevance: narrow openings first, frontiers when none is left."""
+    """FAST-EQA's global relevance: narrow openings first, frontiers when none is left.
+
+    ``prefer`` (set by the policy each step) holds where rooms relevant to the question were seen
+    from outside; an opening's score gains ``prefer_weight / (1 + distance to the nearest one)``
+    (metres), so the agent heads for the opening that leads toward the relevant room."""
 
     name = "doorways"
 
+    def __init__(self, prefer_weight: float = 0.0):
+        self.prefer_weight = prefer_weight
+        self.prefer: list[tuple[float, float]] = []
+
+    def _bonus(self, f: Frontier) -> float:
+        if not self.prefer or self.prefer_weight <= 0:
+            return 0.0
+        d = min(math.dist(f.center_xy, p) for p in self.prefer)
+        return self.prefer_weight / (1.0 + d)
+
     def candidates(self, mapper: Mapper) -> Iterator[Frontier]:
         # Lazily: the frontiers are only computed when no doorway can be walked to.
-        yield from (f for f in mapper.doorways() if leads_somewhere(mapper, f))
+        doors = [f for f in mapper.doorways() if leads_somewhere(mapper, f)]
+        if self.prefer and self.prefer_weight > 0:
+            doors.sort(key=lambda f: -(f.score + self._bonus(f)))
+        yield from doors
         yield from mapper.frontiers()
 
 

@@ -56,11 +56,17 @@ class LocalRelevance:
     _pending: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _approaches: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _spins: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+    _sightings: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
 
     def reset(self) -> None:
         self._turns_left, self._inside = 0, None
-        for lst in (self._pending, self._approaches, self._spins):
+        for lst in (self._pending, self._approaches, self._spins, self._sightings):
             lst.clear()
+
+    def sightings(self) -> list[tuple[float, float]]:
+        """Where relevant rooms were seen from outside (back-projected centroids, world xy) and
+        not yet looked around in: global exploration prefers the openings near them."""
+        return [xy for room, xy in self._sightings if not self._spun_near(room, xy)]
 
     def _spun_near(self, room: str, xy: tuple[float, float]) -> bool:
         r = self.config.local_revisit_m
@@ -86,7 +92,9 @@ class LocalRelevance:
             goal = room_goal(ctx.obs, heat, cfg.heatmap_threshold)
             if goal is not None and not self._spun_near(det.room, goal):
                 self._pending.append((det.room, goal))
+                self._sightings.append((det.room, goal))
         del self._pending[:-12]  # only recent sightings matter
+        del self._sightings[:-32]
 
     def _turn(self, note: str) -> Action:
         """One in-room look-around turn; the stop decider is asked before it."""

@@ -95,6 +95,8 @@ class FastEQAPolicy:
             action = self.local.decide(ctx)
             if action is not None:
                 return action
+            if hasattr(self.strategy, "prefer"):
+                self.strategy.prefer = self.local.sightings()
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
         if action.kind != ActionKind.DONE:
             self._turns_left = 0
@@ -187,7 +189,7 @@ class BlindPolicy:
 
 def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPolicy:
     a = config.agent
-    strategy = DoorwayFrontiers() if a.doorway_frontiers else PlainFrontiers()
+    strategy = DoorwayFrontiers(a.room_prior_weight) if a.doorway_frontiers else PlainFrontiers()
     local = LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
     return FastEQAPolicy(strategy, local, a)
 
