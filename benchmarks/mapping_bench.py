@@ -95,6 +95,51 @@ def speed_and_accuracy(frames, bounds, voxel: float, n_reference: int) -> dict:
     }
 
 
+def memory_bandwidth_gbs(mb: int = 256, repeats: int = 5) -> float:
+    """Copy bandwidth of this machine (one core, numpy), GB/s of bytes read plus written."""
+    a = np.ones(mb * 2**20 // 8)
+    b = np.empty_like(a)
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - t0)
+    return 2 * a.nbytes / best / 1e9
+
+
+def updated_voxels(vol: TSDFVolume, depth: np.ndarray, T: np.ndarray) -> int:
+    """Voxels one frame must update: in front of the camera, projecting onto a valid depth
+    (<= integrate_max_depth_m) and no farther than that depth plus the truncation distance."""
+    cfg = vol.config
+    box = vol.frustum_box(K, T, H, W, cfg.integrate_max_depth_m + cfg.truncation_voxels * vol.voxel_size_m)
+    if box is None:
+        return 0
+    i0, i1, j0, j1, k0, k1 = (int(v) for v in box)
+    ii, jj, kk = np.meshgrid(np.arange(i0, i1), np.arange(j0, j1), np.arange(k0, k1), indexing="ij")
+    p = vol.origin + (np.stack([ii, jj, kk], axis=-1).reshape(-1, 3) + 0.5) * vol.voxel_size_m
+    pc = (p - T[:3, 3]) @ T[:3, :3]
+    z = pc[:, 2]
+    front = z > 1e-6
+    u = np.floor(K[0, 0] * pc[front, 0] / z[front] + K[0, 2]).astype(np.int64)
+    v = np.floor(K[1, 1] * pc[front, 1] / z[front] + K[1, 2]).astype(np.int64)
+    inside = (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    d = depth[v[inside], u[inside]]
+    zf = z[front][inside]
+    ok = np.isfinite(d) & (d > 0) & (d <= cfg.integrate_max_depth_m)
+    ok &= zf <= d + cfg.truncation_voxels * vol.voxel_size_m
+    return int(ok.sum())
+
+
+def physical_floor(frames, bounds, voxel: float, n_frames: int, bandwidth_gbs: float) -> dict:
+    """Bytes a frame must touch (tsdf and weight float32 read and written per updated voxel, the
+    depth image read once) over the measured bandwidth: no kernel can integrate faster."""
+    vol = TSDFVolume(bounds, MappingConfig(voxel_size_m=voxel))
+    counts = [updated_voxels(vol, depth, T) for depth, T, _ in frames[:n_frames]]
+    voxels = float(np.median(counts))
+    nbytes = voxels * 16 + H * W * 4
+    return {"updated_voxels": voxels, "bytes": nbytes, "floor_ms": 1e3 * nbytes / (bandwidth_gbs * 1e9)}
+
+
 def step_costs(runs: dict[str, tuple[list, np.ndarray]], repeats: int = 3) -> dict[str, dict]:
     """Median per-step cost (integrate + planning step, 0.1 m) of each named (frames, bounds).
 
@@ -224,8 +269,10 @@ def main() -> None:
     if args.save_frames:
         np.savez_compressed(args.save_frames, depth=np.stack([f[0] for f in frames]), K=K,
                             T_world_camera=np.stack([f[1] for f in frames]), bounds=house.bounds)
+    bw = memory_bandwidth_gbs()
     for voxel, n_ref in ((0.1, len(frames)), (0.05, 8 if args.quick else 16)):
         r = speed_and_accuracy(frames, house.bounds, voxel, n_ref)
+        r["floor"] = physical_floor(frames, house.bounds, voxel, 4, bw)
         report[f"speed_{voxel}"] = r
     print(f"\n{'voxel':>6} {'grid':>14} {'integr ms':>9} {'ref ms':>8} {'ratio':>6} {'maps':>6} {'doors':>6} "
           f"{'fronts':>6} {'path':>6} {'step':>6} {'IoU.4':>6} {'IoU1.0':>6} {'IoU2d':>6}")
@@ -236,6 +283,13 @@ def main() -> None:
               f"{r['reference_ms'] / r['integrate_ms']:6.1f} {r['maps_ms']:6.2f} {r['doorways_ms']:6.2f} "
               f"{r['frontiers_ms']:6.2f} {r['path_ms']:6.2f} {r['plan_ms']:6.2f} {r['iou_slice_0.4m']:6.3f} "
               f"{r['iou_slice_1.0m']:6.3f} {r['iou_occupied_2d']:6.3f}")
+    report["bandwidth_gbs"] = bw
+    for voxel in (0.1, 0.05):
+        f, r = report[f"speed_{voxel}"]["floor"], report[f"speed_{voxel}"]
+        print(f"physical floor at {voxel} m: {f['updated_voxels'] / 1e6:.2f} M voxels updated per frame, "
+              f"{f['bytes'] / 1e6:.1f} MB touched / {bw:.1f} GB/s copy bandwidth = {f['floor_ms']:.2f} ms "
+              f"(kernel {r['integrate_ms']:.2f} ms, {r['integrate_ms'] / f['floor_ms']:.1f}x the floor; "
+              f"targets 3 ms at 0.1 m, 12 ms at 0.05 m)")
 
     small = grid_house(2, 2, room_size_m=5.0, seed=3)
     big = grid_house(6, 6, room_size_m=math.sqrt(1000.0) / 6, seed=3)

@@ -267,6 +267,18 @@ def _slide(sim: Simulator, x: float, y: float, left_m: float) -> tuple[float, bo
         if math.hypot(tx - q.x, ty - q.y) < 0.05 or left_m - moved <= 0:
             continue
         moved += sim.move_to(tx, ty, max_step_m=left_m - moved).distance_m
+    if moved < 0.1 and left_m > 0.5:
+        # Wedged (a door jamb at the corner): step 0.25 m aside, 45° then 90° off the leg, and
+        # try the leg once more from there.
+        q = sim.pose
+        heading = math.atan2(y - q.y, x - q.x)
+        for off in (math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2):
+            a = heading + off
+            res = sim.move_to(q.x + 0.25 * math.cos(a), q.y + 0.25 * math.sin(a), max_step_m=0.25)
+            if res.distance_m >= 0.15:
+                moved += res.distance_m
+                moved += sim.move_to(x, y, max_step_m=max(left_m - moved, 0.0)).distance_m
+                break
     q = sim.pose
     return moved, math.hypot(x - q.x, y - q.y) > 0.15
 
