@@ -38,6 +38,8 @@ class Action:
     ask_stop: bool = False
     note: str = ""
     frontier_xy: tuple[float, float] | None = None  # the doorway/frontier a global move heads for
+    drop_on_block_m: float | None = None
+    """When set, a blocked move drops its goal at once, with the goals centred within this."""
 
 
 @dataclass
@@ -209,7 +211,8 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
 def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 20) -> Action | None:
     """Last resort: free floor seen elsewhere but cut off from the agent's island in the map (a
     gap the map closed, e.g. beside furniture in a corridor). Try a straight move toward its
-    nearest cell; the simulator checks collisions, and a blocked try marks the goal visited."""
+    nearest cell; the simulator checks collisions, and a blocked try drops the goal and the
+    floor within 1 m of it."""
     maps = mapper.maps
     labels, n = ndimage.label(maps.free & ~maps.reachable, structure=np.ones((3, 3), bool))
     if n == 0:
@@ -238,4 +241,5 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
         legs_xy=np.array([end]),
         frontier_xy=best,
         note=f"detached floor at ({best[0]:.1f}, {best[1]:.1f})",
+        drop_on_block_m=1.0,  # a straight try is not worth repeating beside the same spot
     )

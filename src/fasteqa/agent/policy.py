@@ -116,9 +116,7 @@ class FastEQAPolicy:
                 note="no goal in the map; looking around",
             )
         step = self.config.max_step_m
-        fallback = unseen_space_step(ctx.mapper, ctx.pose, step) or detached_floor_step(
-            ctx.mapper, ctx.pose, step
-        )
+        fallback = self._fallback(ctx)
         if fallback is not None:
             return fallback
         # Before declaring the house explored: forget the goals reached (their radius may have
@@ -129,12 +127,24 @@ class FastEQAPolicy:
             again = global_step(ctx.mapper, self.strategy, ctx.pose, step)
             if again.kind != ActionKind.DONE:
                 return again
-            fallback = unseen_space_step(ctx.mapper, ctx.pose, step) or detached_floor_step(
-                ctx.mapper, ctx.pose, step
-            )
+            fallback = self._fallback(ctx)
             if fallback is not None:
                 return fallback
         return action
+
+    def _fallback(self, ctx: StepContext) -> Action | None:
+        """Unseen space, or detached floor when that lies at under half the distance (a free
+        patch right ahead that the map cut off is worth one straight try first)."""
+        step, here = self.config.max_step_m, (ctx.pose.x, ctx.pose.y)
+        unseen = unseen_space_step(ctx.mapper, ctx.pose, step)
+        detached = detached_floor_step(ctx.mapper, ctx.pose, step)
+        if unseen is None or unseen.frontier_xy is None:
+            return unseen or detached
+        if detached is not None and detached.frontier_xy is not None and (
+            math.dist(here, detached.frontier_xy) < 0.5 * math.dist(here, unseen.frontier_xy)
+        ):
+            return detached
+        return unseen
 
 
 @dataclass
