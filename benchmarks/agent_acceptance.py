@@ -7,8 +7,8 @@ evidence view was seen, with the spread over houses.
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/agent_acceptance.py --houses 10 --workers 2
 
-Targets: fast-eqa SR >= 80 %, blind within 10 points of chance, fast-eqa's mean first
-evidence step below fbe's.
+Targets: fast-eqa SR >= 90 % and at least 8 points above fbe, blind within 10 points of chance,
+fast-eqa's mean first evidence step below fbe's.
 """
 
 from __future__ import annotations
