@@ -65,12 +65,31 @@ class AgentConfig:
     """In-room turns before the room is marked explored."""
     local_revisit_m: float = 2.0
     """A room approached or spun in within this distance is not approached again."""
+    room_prior_weight: float = 2.0
+    """Doorway score bonus toward relevant rooms seen from outside: + this / (1 + distance in
+    metres from the opening to the nearest such sighting). 0 ranks openings by the reference
+    score alone."""
     stop_check_min_score: float = 0.5
     """Ask the stop decider outside the in-room spin only when the best memory score reaches this."""
     min_steps_before_stop: int = 1
     """Never stop before this many exploration steps."""
     obstruction_depth_m: float = 0.35
     """A view whose central median depth is below this (or blank) triggers a turn."""
+    slide_on_collision: bool = True
+    """A move blocked by an obstacle slides along it (tries the leg's x and y components), as
+    Habitat's sliding navigation does; False stops at the first collision."""
+    bump_radius_m: float = 0.15
+    """A blocked move marks a disc of this radius where it bumped as not traversable in the map,
+    so that the next paths go round the obstacle the map missed (0 disables it)."""
+    blocked_retries: int = 3
+    """A goal is dropped after this many blocked moves toward it (the reference drops it at once)."""
+    blocked_goal_radius_m: float = 0.3
+    """A dropped blocked goal takes the openings and frontiers centred within this distance with
+    it (reached goals drop those within ``mapping.visited_radius_m``)."""
+    explored_second_looks: int = 2
+    """Times per episode that, with no goal and no fallback left, the goals reached are forgotten
+    and the map's doorways and frontiers are tried again before the house counts as explored (0:
+    declare it at once, as the reference does)."""
     chain_of_thought: bool = True
     """Answer with a chain-of-thought prompt (False for the paper's ablation)."""
 
@@ -95,5 +114,14 @@ class AgentConfig:
         if not isinstance(self.local_max_turns, int) or self.local_max_turns < 0:
             raise ConfigError(f"agent.local_max_turns must be an integer >= 0, got {self.local_max_turns!r}")
         check_range("agent.local_revisit_m", self.local_revisit_m, 0.0, 100.0)
+        check_range("agent.room_prior_weight", self.room_prior_weight, 0.0, 100.0)
         check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
+        check_range("agent.bump_radius_m", self.bump_radius_m, 0.0, 10.0)
+        if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:
+            raise ConfigError(f"agent.blocked_retries must be an integer >= 1, got {self.blocked_retries!r}")
+        check_range("agent.blocked_goal_radius_m", self.blocked_goal_radius_m, 0.0, 100.0)
+        if not isinstance(self.explored_second_looks, int) or self.explored_second_looks < 0:
+            raise ConfigError(
+                f"agent.explored_second_looks must be an integer >= 0, got {self.explored_second_looks!r}"
+            )
         check_range("agent.obstruction_depth_m", self.obstruction_depth_m, 0.0, 10.0)

@@ -27,17 +27,28 @@ from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
 @dataclass
 class StageTimer:
-    """Accumulates wall time per stage; ``lap()`` returns and resets the per-step totals."""
+    """Accumulates wall time per stage; ``lap()`` returns and resets the per-step totals. Stages
+    nest: time spent in an inner stage (a perception model called while planning) counts for the
+    inner stage only."""
 
     step: Counter = field(default_factory=Counter)
+    _open: list = field(default_factory=list)  # [stage, start] of the stages entered, innermost last
 
     @contextmanager
     def __call__(self, stage: str):
-        t0 = time.perf_counter()
+        now = time.perf_counter()
+        if self._open:
+            outer = self._open[-1]
+            self.step[outer[0]] += now - outer[1]
+        self._open.append([stage, now])
         try:
             yield
         finally:
-            self.step[stage] += time.perf_counter() - t0
+            now = time.perf_counter()
+            inner = self._open.pop()
+            self.step[inner[0]] += now - inner[1]
+            if self._open:
+                self._open[-1][1] = now
 
     def lap(self) -> dict[str, float]:
         out = {s: round(self.step[s], 6) for s in STAGES}
@@ -75,6 +86,8 @@ class Episode:
         self.stopped, self.stop_reason = False, "budget"
         self._pending: StepRecord | None = None
         self._memory_changed = False
+        self._blocks: Counter = Counter()  # blocked moves per goal
+        self._blocked_at: dict[tuple[float, float], tuple[float, float]] = {}  # where the last one stopped
 
     @property
     def frame(self) -> int:
@@ -94,7 +107,7 @@ class Episode:
             clip = p.target_relevance.score(obs, [target.text for target in self.parsed.targets])
             vqa = p.question_relevance.p_yes(obs, self.task.question)
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
-        ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms)
+        ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t)
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
             self.policy.observe(ctx)
@@ -141,13 +154,28 @@ class Episode:
         """Execute a move (leg by leg, collision-checked by the simulator) or a turn; observe."""
         with self.timer("render"):
             if action.kind == ActionKind.MOVE:
-                moved, blocked = follow(self.sim, action.legs_xy, self.config.max_step_m)
+                cfg = self.config
+                moved, blocked, bump = follow(
+                    self.sim, action.legs_xy, cfg.max_step_m, cfg.slide_on_collision
+                )
                 self.path_length_m += moved
+                if bump is not None and cfg.bump_radius_m > 0:
+                    self.mapper.mark_blocked(bump, cfg.bump_radius_m)  # paths go round it from now on
                 goal = action.frontier_xy
-                if goal is not None and (
-                    blocked or math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0
-                ):
-                    self.mapper.mark_visited(goal)  # reached, or blocked: do not head there again
+                if goal is not None and math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0:
+                    self.mapper.mark_visited(goal)  # reached: do not head there again
+                elif goal is not None and blocked and action.drop_on_block_m is not None:
+                    self.mapper.mark_visited(goal, action.drop_on_block_m)
+                elif goal is not None and blocked:
+                    key = (round(goal[0], 1), round(goal[1], 1))
+                    here = (self.sim.pose.x, self.sim.pose.y)
+                    again = key in self._blocked_at and math.dist(self._blocked_at[key], here) < 0.2
+                    self._blocked_at[key] = here
+                    self._blocks[key] += 1
+                    # Blocked twice from the same spot: the same move would be blocked again.
+                    if again or self._blocks[key] >= cfg.blocked_retries:
+                        # Drop this goal only, not the openings and frontiers around it.
+                        self.mapper.mark_visited(goal, cfg.blocked_goal_radius_m)
                 self.obs = self.sim.observe()
             else:
                 self.obs = self.sim.turn(action.turn_rad)
@@ -206,16 +234,55 @@ class Episode:
         return result
 
 
-def follow(sim: Simulator, legs_xy: np.ndarray, max_step_m: float) -> tuple[float, bool]:
-    """Walk the legs of a planned move in straight lines; stop at the first collision.
-    Returns the distance walked and whether the move was blocked with little progress."""
+def follow(
+    sim: Simulator, legs_xy: np.ndarray, max_step_m: float, slide: bool = False
+) -> tuple[float, bool, tuple[float, float] | None]:
+    """Walk the legs of a planned move in straight lines; stop at the first collision (with
+    ``slide``, a blocked leg first tries its x and y components, sliding along the obstacle).
+    Returns the distance walked, whether the move was blocked with little progress, and where
+    it bumped (0.3 m ahead of where it stopped, toward the leg's end; None when not blocked)."""
     moved = 0.0
     for x, y in legs_xy:
         res = sim.move_to(float(x), float(y), max_step_m=max(max_step_m - moved, 0.0))
         moved += res.distance_m
-        if res.collided:
-            return moved, moved < 0.1
-    return moved, False
+        blocked = res.collided
+        if blocked and slide:
+            slid, blocked = _slide(sim, float(x), float(y), max(max_step_m - moved, 0.0))
+            moved += slid
+        if blocked:
+            q = sim.pose
+            d = math.hypot(x - q.x, y - q.y)
+            bump = None if d < 1e-6 else (q.x + 0.3 * (x - q.x) / d, q.y + 0.3 * (y - q.y) / d)
+            return moved, moved < 0.1, bump
+    return moved, False, None
+
+
+def _slide(sim: Simulator, x: float, y: float, left_m: float) -> tuple[float, bool]:
+    """After a collision: move along the larger, then the smaller axis component of what is
+    left of the leg to (x, y). Returns (distance moved, still short of (x, y))."""
+    p = sim.pose
+    x_first = abs(x - p.x) >= abs(y - p.y)
+    moved = 0.0
+    for along_x in (x_first, not x_first):
+        q = sim.pose
+        tx, ty = (x, q.y) if along_x else (q.x, y)
+        if math.hypot(tx - q.x, ty - q.y) < 0.05 or left_m - moved <= 0:
+            continue
+        moved += sim.move_to(tx, ty, max_step_m=left_m - moved).distance_m
+    if moved < 0.1 and left_m > 0.5:
+        # Wedged (a door jamb at the corner): step 0.25 m aside, 45° then 90° off the leg, and
+        # try the leg once more from there.
+        q = sim.pose
+        heading = math.atan2(y - q.y, x - q.x)
+        for off in (math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2):
+            a = heading + off
+            res = sim.move_to(q.x + 0.25 * math.cos(a), q.y + 0.25 * math.sin(a), max_step_m=0.25)
+            if res.distance_m >= 0.15:
+                moved += res.distance_m
+                moved += sim.move_to(x, y, max_step_m=max(left_m - moved, 0.0)).distance_m
+                break
+    q = sim.pose
+    return moved, math.hypot(x - q.x, y - q.y) > 0.15
 
 
 def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:

@@ -8,7 +8,8 @@ fallbacks look for floor never seen, or seen but cut off from the agent's island
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -37,6 +38,8 @@ class Action:
     ask_stop: bool = False
     note: str = ""
     frontier_xy: tuple[float, float] | None = None  # the doorway/frontier a global move heads for
+    drop_on_block_m: float | None = None
+    """When set, a blocked move drops its goal at once, with the goals centred within this."""
 
 
 @dataclass
@@ -49,6 +52,12 @@ class StepContext:
     mapper: Mapper
     parsed: ParsedQuestion
     rooms_seen: Sequence[RoomDetection]
+    timer: Callable[[str], AbstractContextManager] | None = None
+    """``timer("perception")`` around a model call made while planning (the room heatmap), so
+    that its time is not counted as planning; None: not timed."""
+
+    def timed(self, stage: str) -> AbstractContextManager:
+        return self.timer(stage) if self.timer is not None else nullcontext()
 
 
 def move_along(path: PlannedPath, max_step_m: float, step_type: str, **kwargs) -> Action:
@@ -81,8 +90,8 @@ class FrontierStrategy(Protocol):
 
     name: str
 
-    def candidates(self, mapper: Mapper) -> list[Frontier]:
-        """Goals best first (empty when the house is explored)."""
+    def candidates(self, mapper: Mapper) -> Iterable[Frontier]:
+        """Goals best first (empty when the house is explored); may be lazy."""
         ...
 
 
@@ -100,12 +109,31 @@ def leads_somewhere(
 
 
 class DoorwayFrontiers:
-    """FAST-EQA's global relevance: narrow openings first, frontiers when none is left."""
+    """FAST-EQA's global relevance: narrow openings first, frontiers when none is left.
+
+    ``prefer`` (set by the policy each step) holds where rooms relevant to the question were seen
+    from outside; an opening's score gains ``prefer_weight / (1 + distance to the nearest one)``
+    (metres), so the agent heads for the opening that leads toward the relevant room."""
 
     name = "doorways"
 
-    def candidates(self, mapper: Mapper) -> list[Frontier]:
-        return [f for f in mapper.doorways() if leads_somewhere(mapper, f)] + mapper.frontiers()
+    def __init__(self, prefer_weight: float = 0.0):
+        self.prefer_weight = prefer_weight
+        self.prefer: list[tuple[float, float]] = []
+
+    def _bonus(self, f: Frontier) -> float:
+        if not self.prefer or self.prefer_weight <= 0:
+            return 0.0
+        d = min(math.dist(f.center_xy, p) for p in self.prefer)
+        return self.prefer_weight / (1.0 + d)
+
+    def candidates(self, mapper: Mapper) -> Iterator[Frontier]:
+        # Lazily: the frontiers are only computed when no doorway can be walked to.
+        doors = [f for f in mapper.doorways() if leads_somewhere(mapper, f)]
+        if self.prefer and self.prefer_weight > 0:
+            doors.sort(key=lambda f: -(f.score + self._bonus(f)))
+        yield from doors
+        yield from mapper.frontiers()
 
 
 class PlainFrontiers:
@@ -157,9 +185,12 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
     best, best_d = None, math.inf
     for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
         cells = np.argwhere(labels == k)
+        cells = cells[~mapper.visited_cells(cells)]  # the nearest cell not given up on yet
+        if len(cells) == 0:
+            continue
         cell = cells[int(np.argmin(np.abs(cells - here).sum(axis=1)))]
         d = float(np.abs(cell - here).sum())
-        if d < best_d and not mapper.is_visited(mapper.to_world((int(cell[0]), int(cell[1])))):
+        if d < best_d:
             best, best_d = cell, d
     if best is None:
         return detached_floor_step(mapper, pose, max_step_m)
@@ -180,7 +211,8 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
 def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 20) -> Action | None:
     """Last resort: free floor seen elsewhere but cut off from the agent's island in the map (a
     gap the map closed, e.g. beside furniture in a corridor). Try a straight move toward its
-    nearest cell; the simulator checks collisions, and a blocked try marks the goal visited."""
+    nearest cell; the simulator checks collisions, and a blocked try drops the goal and the
+    floor within 1 m of it."""
     maps = mapper.maps
     labels, n = ndimage.label(maps.free & ~maps.reachable, structure=np.ones((3, 3), bool))
     if n == 0:
@@ -190,10 +222,13 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
     best, best_d = None, math.inf
     for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
         cells = np.argwhere(labels == k)
+        cells = cells[~mapper.visited_cells(cells)]
+        if len(cells) == 0:
+            continue
         cell = cells[int(np.argmin(((cells - here) ** 2).sum(axis=1)))]
         xy = mapper.to_world((int(cell[0]), int(cell[1])))
         d = math.dist(xy, (pose.x, pose.y))
-        if d < best_d and not mapper.is_visited(xy):
+        if d < best_d:
             best, best_d = xy, d
     if best is None:
         return None
@@ -206,4 +241,5 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
         legs_xy=np.array([end]),
         frontier_xy=best,
         note=f"detached floor at ({best[0]:.1f}, {best[1]:.1f})",
+        drop_on_block_m=1.0,  # a straight try is not worth repeating beside the same spot
     )

@@ -15,21 +15,27 @@ from fasteqa.records import ActionKind, StepType
 from fasteqa.types import Observation
 
 
-def room_goal(obs: Observation, heat: np.ndarray, threshold: float) -> tuple[float, float] | None:
-    """Heatmap -> threshold -> largest contour -> centroid -> back-projected with depth (world xy)."""
-    mask = heat >= threshold
+def room_goal(
+    obs: Observation, heat: np.ndarray, threshold: float, stride: int = 4
+) -> tuple[float, float] | None:
+    """Heatmap -> threshold -> largest contour -> centroid -> back-projected with depth (world xy).
+    The contour is found on every ``stride``-th pixel (the centroid of a room-sized blob moves by
+    under a pixel; the labelling is stride² cheaper)."""
+    s = max(1, int(stride))
+    mask = heat[::s, ::s] >= threshold
     labels, n = ndimage.label(mask)
     if n == 0:
         return None
     sizes = np.bincount(labels.ravel())[1:]
+    depth = obs.depth[::s, ::s][: mask.shape[0], : mask.shape[1]]
     blob = labels == (int(np.argmax(sizes)) + 1)
-    vs, us = np.nonzero(blob & (obs.depth > 0))
+    vs, us = np.nonzero(blob & (depth > 0))
     if len(us) == 0:
         return None
     cu, cv = us.mean(), vs.mean()
     nearest = int(np.argmin((us - cu) ** 2 + (vs - cv) ** 2))  # the centroid may lie outside the blob
-    u, v = int(us[nearest]), int(vs[nearest])
-    d = float(np.median(obs.depth[vs, us]))  # robust depth of the blob, not of one pixel
+    u, v = us[nearest] * s + (s - 1) / 2, vs[nearest] * s + (s - 1) / 2  # the strided cell centre
+    d = float(np.median(depth[vs, us]))  # robust depth of the blob, not of one pixel
     K = obs.K
     p_cam = np.array([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d, 1.0])
     p_world = obs.T_world_camera @ p_cam
@@ -50,11 +56,17 @@ class LocalRelevance:
     _pending: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _approaches: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _spins: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+    _sightings: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
 
     def reset(self) -> None:
         self._turns_left, self._inside = 0, None
-        for lst in (self._pending, self._approaches, self._spins):
+        for lst in (self._pending, self._approaches, self._spins, self._sightings):
             lst.clear()
+
+    def sightings(self) -> list[tuple[float, float]]:
+        """Where relevant rooms were seen from outside (back-projected centroids, world xy) and
+        not yet looked around in: global exploration prefers the openings near them."""
+        return [xy for room, xy in self._sightings if not self._spun_near(room, xy)]
 
     def _spun_near(self, room: str, xy: tuple[float, float]) -> bool:
         r = self.config.local_revisit_m
@@ -67,7 +79,8 @@ class LocalRelevance:
         for det in ctx.rooms_seen:
             if det.room not in ctx.parsed.rooms or det.confidence < cfg.min_room_confidence:
                 continue
-            heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
+            with ctx.timed("perception"):  # the room_heatmap role is a model, not planning
+                heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
             h, w = heat.shape
             lower_centre = heat[int(h * 0.6) :, int(w * 0.25) : int(w * 0.75)]
             if (
@@ -79,7 +92,9 @@ class LocalRelevance:
             goal = room_goal(ctx.obs, heat, cfg.heatmap_threshold)
             if goal is not None and not self._spun_near(det.room, goal):
                 self._pending.append((det.room, goal))
+                self._sightings.append((det.room, goal))
         del self._pending[:-12]  # only recent sightings matter
+        del self._sightings[:-32]
 
     def _turn(self, note: str) -> Action:
         """One in-room look-around turn; the stop decider is asked before it."""

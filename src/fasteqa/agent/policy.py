@@ -23,6 +23,7 @@ from fasteqa.agent.exploration import (
     FrontierStrategy,
     PlainFrontiers,
     StepContext,
+    detached_floor_step,
     global_step,
     move_along,
     unseen_space_step,
@@ -76,9 +77,11 @@ class FastEQAPolicy:
     explores: bool = True
     _turns_left: int = 0
     _look_spots: list[tuple[float, float]] = field(default_factory=list)
+    _second_looks: int = 0
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
         self._turns_left = 0
+        self._second_looks = 0
         self._look_spots.clear()
         if self.local is not None:
             self.local.reset()
@@ -92,6 +95,8 @@ class FastEQAPolicy:
             action = self.local.decide(ctx)
             if action is not None:
                 return action
+            if hasattr(self.strategy, "prefer"):
+                self.strategy.prefer = self.local.sightings()
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
         if action.kind != ActionKind.DONE:
             self._turns_left = 0
@@ -110,7 +115,36 @@ class FastEQAPolicy:
                 turn_rad=math.pi / 2,
                 note="no goal in the map; looking around",
             )
-        return unseen_space_step(ctx.mapper, ctx.pose, self.config.max_step_m) or action
+        step = self.config.max_step_m
+        fallback = self._fallback(ctx)
+        if fallback is not None:
+            return fallback
+        # Before declaring the house explored: forget the goals reached (their radius may have
+        # hidden an opening beside them) and look at the map's goals once more.
+        if self._second_looks < self.config.explored_second_looks and ctx.mapper.forget_visited():
+            self._second_looks += 1
+            ctx.mapper.update((ctx.pose.x, ctx.pose.y))  # the island without the bump marks
+            again = global_step(ctx.mapper, self.strategy, ctx.pose, step)
+            if again.kind != ActionKind.DONE:
+                return again
+            fallback = self._fallback(ctx)
+            if fallback is not None:
+                return fallback
+        return action
+
+    def _fallback(self, ctx: StepContext) -> Action | None:
+        """Unseen space, or detached floor when that lies at under half the distance (a free
+        patch right ahead that the map cut off is worth one straight try first)."""
+        step, here = self.config.max_step_m, (ctx.pose.x, ctx.pose.y)
+        unseen = unseen_space_step(ctx.mapper, ctx.pose, step)
+        detached = detached_floor_step(ctx.mapper, ctx.pose, step)
+        if unseen is None or unseen.frontier_xy is None:
+            return unseen or detached
+        if detached is not None and detached.frontier_xy is not None and (
+            math.dist(here, detached.frontier_xy) < 0.5 * math.dist(here, unseen.frontier_xy)
+        ):
+            return detached
+        return unseen
 
 
 @dataclass
@@ -165,7 +199,7 @@ class BlindPolicy:
 
 def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPolicy:
     a = config.agent
-    strategy = DoorwayFrontiers() if a.doorway_frontiers else PlainFrontiers()
+    strategy = DoorwayFrontiers(a.room_prior_weight) if a.doorway_frontiers else PlainFrontiers()
     local = LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
     return FastEQAPolicy(strategy, local, a)
 
