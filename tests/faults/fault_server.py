@@ -108,7 +108,7 @@ class FaultServer:
                     mode = "healthy"
                 self.fail_times -= 1
         if mode == "healthy":
-            json_mode = (body.get("response_format") or {}).get("type") == "json_object"
+            json_mode = (body.get("response_format") or {}).get("type") in ("json_object", "json_schema")
             self._send(h, 200, completion(json.dumps(PARSER_JSON) if json_mode else TEXT))
         elif mode == "429":
             err = {"error": {"message": "rate limited", "type": "rate_limit_error", "code": "rate_limit"}}

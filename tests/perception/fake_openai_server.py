@@ -51,7 +51,9 @@ class FakeChatServer:
         self.queue: deque[Reply] = deque()
         self.default = default or (lambda body: Reply())
         self.reject_response_format = False
+        self.reject_json_schema = False
         self.reject_logprobs = False
+        self.served_model: str | None = None  # the id replies name; None = the requested model
         self._lock = threading.Lock()
         server = self
 
@@ -94,6 +96,8 @@ class FakeChatServer:
             )
         if self.reject_response_format and "response_format" in body:
             return self._send(handler, 400, _error("response_format is not supported by this server"))
+        if self.reject_json_schema and (body.get("response_format") or {}).get("type") == "json_schema":
+            return self._send(handler, 400, _error("'response_format.type' json_schema is not supported"))
         if self.reject_logprobs and body.get("logprobs"):
             return self._send(handler, 400, _error("logprobs are not supported by this server"))
         with self._lock:
@@ -125,7 +129,8 @@ class FakeChatServer:
             "id": f"chatcmpl-{len(self.requests)}",
             "object": "chat.completion",
             "created": 1700000000,
-            "model": body.get("model", "fake"),
+            "model": self.served_model or body.get("model", "fake"),
+            "system_fingerprint": "fp-fake",
             "choices": [
                 {
                     "index": 0,

@@ -167,7 +167,11 @@ def test_parser_json_mode_and_vocabulary_filter(server):
     assert parsed.targets == (Target("sofa", "living room"),)
     assert parsed.rooms == ("living room",)  # "attic" is not in the vocabulary
     assert parsed.question_type == "attribute" and parsed.source == "fake-vlm"
-    assert server.requests[0].body["response_format"] == {"type": "json_object"}
+    fmt = server.requests[0].body["response_format"]
+    assert fmt["type"] == "json_schema" and fmt["json_schema"]["name"] == "parser"
+    schema = fmt["json_schema"]["schema"]
+    assert schema["properties"]["targets"]["minItems"] == 1
+    assert "living room" in schema["properties"]["rooms"]["items"]["enum"]
 
 
 def test_json_mode_rejected_falls_back_without_it(server):
@@ -175,8 +179,68 @@ def test_json_mode_rejected_falls_back_without_it(server):
     server.push(Reply(GOOD_JSON), Reply(GOOD_JSON))
     b = make(server)
     assert b.parse("What color is the sofa?").targets[0].name == "sofa"
-    assert [("response_format" in r.body) for r in server.requests] == [True, False]
-    assert b.fallbacks["json_mode"] == 1
+    # json_schema rejected, json_object rejected, then plain text
+    assert [(r.body.get("response_format") or {}).get("type") for r in server.requests] == [
+        "json_schema",
+        "json_object",
+        None,
+    ]
+    assert b.fallbacks["json_schema"] == 1 and b.fallbacks["json_mode"] == 1
+    assert b.usage.fallbacks["parser"] == {"json_schema": 1, "json_mode": 1}
+
+
+def test_json_schema_rejected_falls_back_to_json_object(server):
+    server.reject_json_schema = True
+    server.push(Reply(GOOD_JSON), Reply(GOOD_JSON))
+    b = make(server)
+    assert b.parse("What color is the sofa?").source == "fake-vlm"
+    assert b.parse("Where is the sofa?").source == "fake-vlm"
+    kinds = [(r.body.get("response_format") or {}).get("type") for r in server.requests]
+    assert kinds == ["json_schema", "json_object", "json_object"]  # schema off for good, JSON mode kept
+    assert dict(b.fallbacks) == {"json_schema": 1}
+
+
+def test_json_schema_off_by_config_asks_json_object(server):
+    server.push(Reply(GOOD_JSON))
+    make(server, json_schema=False).parse("What color is the sofa?")
+    assert server.requests[0].body["response_format"] == {"type": "json_object"}
+
+
+def test_other_400_is_an_error_of_that_call_only(server):
+    server.push(
+        Reply(status=400, error_message="This model's maximum context length is 4096 tokens"),
+        Reply(GOOD_JSON),
+    )
+    b = make(server)
+    with pytest.raises(ModelResponseError) as e:
+        b.classify(obs(), ["kitchen", "bedroom"])
+    assert e.value.kind == "http 400"
+    assert b.parse("What color is the sofa?").source == "fake-vlm"
+    assert server.requests[1].body["response_format"]["type"] == "json_schema"  # nothing turned off
+    assert not b.fallbacks
+    server.push(Reply(status=400, error_message="image too large"), Reply("Yes", top_logprobs={"Yes": 0.9}))
+    with pytest.raises(ModelResponseError):
+        b.p_yes(obs(), "q?")
+    b.p_yes(obs(), "q?")
+    assert server.requests[-1].body["logprobs"] is True and not b.fallbacks
+
+
+def test_served_model_id_is_recorded_and_names_the_parse(server):
+    server.served_model = "qwen2.5-1.5b-instruct-q4_k_m.gguf"
+    server.push(Reply(GOOD_JSON), Reply("No", top_logprobs={"No": 0.9, "Yes": 0.1}))
+    b = make(server, model="gpt-4o")
+    assert b.parse("What color is the sofa?").source == "qwen2.5-1.5b-instruct-q4_k_m.gguf"
+    b.p_yes(obs(), "q?")
+    prov = b.usage.provenance()
+    assert prov["parser"] == {"served:qwen2.5-1.5b-instruct-q4_k_m.gguf": 1}
+    assert prov["question_relevance"] == {"served:qwen2.5-1.5b-instruct-q4_k_m.gguf": 1}
+
+
+def test_p_yes_from_text_counts_a_fallback(server):
+    server.push(Reply("No", send_logprobs=False))
+    b = make(server)
+    assert b.p_yes(obs(), "q?") == 0.0
+    assert b.usage.fallbacks["question_relevance"] == {"p_yes_text": 1}
 
 
 def test_malformed_json_repaired_without_reasking(server):

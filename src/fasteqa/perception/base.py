@@ -46,6 +46,11 @@ class Usage:
     prompt_tokens: Counter = field(default_factory=Counter)
     completion_tokens: Counter = field(default_factory=Counter)
     cached: Counter = field(default_factory=Counter)
+    served: dict = field(default_factory=dict)
+    """role -> Counter of the model ids the server said answered (``response.model``)."""
+    fallbacks: dict = field(default_factory=dict)
+    """role -> Counter of fallback kinds (``parser``, ``json_schema``, ``json_mode``, ``logprobs``,
+    ``p_yes_text``, ``unread_stop``, ``unread_answer``)."""
 
     def add(
         self, role: str, prompt_tokens: int = 0, completion_tokens: int = 0, cached: bool = False
@@ -55,6 +60,25 @@ class Usage:
         self.completion_tokens[role] += completion_tokens
         if cached:
             self.cached[role] += 1
+
+    def served_by(self, role: str, model: str) -> None:
+        """Note that ``model`` (the id the server reported) answered a ``role`` call."""
+        if model:
+            self.served.setdefault(role, Counter())[model] += 1
+
+    def fallback(self, role: str, kind: str) -> None:
+        """Count one fallback of ``kind`` in ``role``."""
+        self.fallbacks.setdefault(role, Counter())[kind] += 1
+
+    def provenance(self) -> dict[str, dict[str, int]]:
+        """Per role, ``served:<model id>`` and ``fallback:<kind>`` counts (flat, so that the runner
+        takes per-episode differences of them like of the call counts)."""
+        out: dict[str, dict[str, int]] = {}
+        for role, c in self.served.items():
+            out.setdefault(role, {}).update({f"served:{m}": n for m, n in c.items()})
+        for role, c in self.fallbacks.items():
+            out.setdefault(role, {}).update({f"fallback:{k}": n for k, n in c.items()})
+        return out
 
     def snapshot(self) -> dict[str, dict[str, int]]:
         roles = set(self.calls) | set(self.prompt_tokens) | set(self.completion_tokens)
@@ -184,6 +208,18 @@ class Perception:
             if isinstance(u, Usage):
                 for role, counts in u.snapshot().items():
                     acc = total.setdefault(role, dict.fromkeys(counts, 0))
+                    for k, v in counts.items():
+                        acc[k] = acc.get(k, 0) + v
+        return total
+
+    def provenance(self) -> dict[str, dict[str, int]]:
+        """Per role, the served model ids and fallbacks counted so far (``Usage.provenance``)."""
+        total: dict[str, dict[str, int]] = {}
+        for obj in self.members():
+            u = getattr(obj, "usage", None)
+            if isinstance(u, Usage):
+                for role, counts in u.provenance().items():
+                    acc = total.setdefault(role, {})
                     for k, v in counts.items():
                         acc[k] = acc.get(k, 0) + v
         return total

@@ -366,4 +366,5 @@ class HFBackend:
             if attempt == 0:
                 text = gen.format(f"{prompt}\n\nYour reply:\n{reply}\n\n{prompts.render('json_retry')}")
         self.fallbacks["parser"] += 1
+        self.usage.fallback("parser", "parser")
         return self._fallback.parse(question, choices)

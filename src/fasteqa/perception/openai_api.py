@@ -13,8 +13,14 @@ Behaviour at the boundary (documented contract):
   are asked for again as often. Whatever still fails surfaces as ``ModelResponseError``, chained,
   naming the role, the model, the server and the kind of failure (timeout, connection, http N,
   malformed, html, empty, refusal, unreadable).
-- A 400 reply to a request that used JSON mode or logprobs turns that feature off for this backend
-  and the request is sent once more without it (servers that do not support them).
+- The parser and the room classifier ask for structured outputs (``json_schema``: the parser's
+  schema needs at least one target, rooms come from the vocabulary). A 400 reply that names the
+  response format turns structured outputs off for this backend (``json_object`` is asked for
+  instead), a second one turns JSON mode off; a 400 naming logprobs turns logprobs off; the request
+  is sent again each time. A 400 that names none of them (a context overflow, ...) is an error of
+  that call and turns nothing off. Every fallback is counted per role (``usage.fallbacks``).
+- Each reply's served model id (``response.model``) is counted per role (``usage.served``) and
+  names the parser's ``ParsedQuestion.source``.
 - Parser: a malformed, HTML or empty body (after its retries) goes to the lexical parser;
   malformed JSON in the reply text is repaired (code fences, first ``{...}``), then re-asked once, then the
   lexical parser answers (``ParsedQuestion.source == "fallback"``); a refusal goes straight to the
@@ -96,7 +102,7 @@ class OpenAIBackend(ChatClient):
         messages: list[dict] = [{"role": "user", "content": prompt}]
         for attempt in range(2):
             try:
-                reply = self.chat("parser", messages, json_mode=True)
+                reply = self.chat("parser", messages, json_mode=True, schema=prompts.parser_schema(vocab))
             except ModelResponseError as e:
                 if e.kind not in BODY_FAILURES:  # the server is down or refuses: not the parser's
                     raise
@@ -107,7 +113,8 @@ class OpenAIBackend(ChatClient):
             obj = prompts.extract_json_object(reply.text)
             if obj is not None:
                 try:
-                    return prompts.parsed_question_from_json(obj, vocab, source=self.config.model)
+                    source = reply.served_model or self.config.model
+                    return prompts.parsed_question_from_json(obj, vocab, source=source)
                 except ValueError as e:
                     log.debug("parser reply unusable (%s)", e)
             if attempt == 0:
@@ -115,7 +122,7 @@ class OpenAIBackend(ChatClient):
                     {"role": "assistant", "content": reply.text},
                     {"role": "user", "content": prompts.render("json_retry")},
                 ]
-        self.fallbacks["parser"] += 1
+        self.note_fallback("parser", "parser")
         return self._fallback.parse(question, choices)
 
     # ------------------------------------------------------------------ per-step roles
@@ -123,7 +130,9 @@ class OpenAIBackend(ChatClient):
     def classify(self, obs: Observation, vocabulary: Sequence[str]) -> list[RoomDetection]:
         """Room types from ``vocabulary`` named in the JSON reply (or, failing JSON, in the text)."""
         prompt = prompts.render("classify_room", rooms=", ".join(vocabulary))
-        reply = self._ask("room_classifier", prompt, [obs.rgb], json_mode=True)
+        reply = self._ask(
+            "room_classifier", prompt, [obs.rgb], json_mode=True, schema=prompts.rooms_schema(vocabulary)
+        )
         if self._refused(reply):
             self._raise_refusal("room_classifier", reply)
         obj = prompts.extract_json_object(reply.text)
@@ -153,6 +162,7 @@ class OpenAIBackend(ChatClient):
             got = reply.text[:80]
             raise self._fail("question_relevance", "unreadable", f"expected Yes or No, got {got!r}")
         self.p_yes_source["text"] += 1
+        self.usage.fallback("question_relevance", "p_yes_text")
         return 1.0 if said else 0.0
 
     # ------------------------------------------------------------------ reasoner and judge
@@ -172,7 +182,7 @@ class OpenAIBackend(ChatClient):
             self._raise_refusal("reasoner", reply)
         decision = prompts.parse_stop(reply.text)
         if decision is None:
-            self.fallbacks["unread_stop"] += 1
+            self.note_fallback("reasoner", "unread_stop")
         return StopDecision(stop=bool(decision), reasoning=reply.text.strip())
 
     def answer(
@@ -190,7 +200,7 @@ class OpenAIBackend(ChatClient):
             self._raise_refusal("reasoner", reply)
         value = prompts.parse_answer(reply.text, question)
         if value is None:
-            self.fallbacks["unread_answer"] += 1
+            self.note_fallback("reasoner", "unread_answer")
         reasoning = reply.text.strip() if chain_of_thought else ""
         return AnswerResult(answer=value or "", reasoning=reasoning, raw=reply.text)
 

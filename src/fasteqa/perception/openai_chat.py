@@ -27,6 +27,11 @@ from fasteqa.scrub import register_secret, scrub
 
 log = logging.getLogger(__name__)
 
+# Words of a 400 that blame the requested response format (structured outputs / JSON mode).
+_FORMAT_WORDS = (
+    "response_format", "json_schema", "json_object", "json mode", "json_mode", "structured output"
+)
+
 # Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
 BODY_FAILURES = ("malformed", "html", "empty")
 
@@ -63,6 +68,11 @@ class OpenAIConfig:
     """OpenAI image ``detail`` hint: ``auto``, ``low`` or ``high`` (other servers ignore it)."""
     json_mode: bool = True
     """Ask for ``response_format={"type": "json_object"}`` where a JSON reply is expected."""
+    json_schema: bool = True
+    """Where a role has a JSON schema (parser, room classifier), ask for structured outputs,
+    ``response_format={"type": "json_schema", ...}`` (OpenAI, vLLM, llama.cpp). A 400 that names
+    it falls back to ``json_object`` (when ``json_mode``), a 400 naming that to plain text; each
+    fallback is counted (``json_schema``, ``json_mode``)."""
     logprobs: bool = True
     """Ask for logprobs in the p("yes") role."""
     top_logprobs: int = 10
@@ -104,6 +114,9 @@ class ChatReply:
 
     text: str
     refusal: str | None = None
+    served_model: str = ""
+    """The model id the server reported (``response.model``); "" when it sent none."""
+    system_fingerprint: str | None = None
     top_logprobs: tuple[tuple[tuple[str, float], ...], ...] | None = None
     prompt_tokens: int = 0
     completion_tokens: int = 0
@@ -111,7 +124,8 @@ class ChatReply:
 
 class ChatClient:
     """Chat completions against one endpoint: the client (made when first needed), the response
-    cache, usage accounting, and the 400 fallbacks for JSON mode and logprobs."""
+    cache, usage accounting (calls, tokens, served model ids, fallbacks per role), and the 400
+    fallbacks for structured outputs, JSON mode and logprobs (taken only when the 400 names them)."""
 
     def __init__(self, config: OpenAIConfig, cache: ResponseCache | None = None):
         self.config = config
@@ -120,6 +134,7 @@ class ChatClient:
         self.fallbacks: Counter = Counter()  # "parser", "json_mode", "logprobs", "unread_stop", ...
         self._client = None
         self._secret: str | None = None
+        self._schema_ok = config.json_schema
         self._json_ok = config.json_mode
         self._logprobs_ok = config.logprobs
 
@@ -155,6 +170,11 @@ class ChatClient:
         """The endpoint, as error messages name it."""
         return self.config.base_url or "https://api.openai.com/v1"
 
+    def note_fallback(self, role: str, kind: str) -> None:
+        """Count a fallback of ``kind`` in ``role`` (``fallbacks`` and the per-role usage)."""
+        self.fallbacks[kind] += 1
+        self.usage.fallback(role, kind)
+
     def _fail(self, role: str, kind: str, detail: str) -> ModelResponseError:
         """The error of a failed ``role`` call, naming role, model and server."""
         model = self.config.model
@@ -182,13 +202,21 @@ class ChatClient:
         json_mode: bool = False,
         logprobs: bool = False,
         max_tokens: int | None = None,
+        schema: dict | None = None,
     ) -> ChatReply:
-        """One chat completion (or its cached copy), accounted under ``role``."""
+        """One chat completion (or its cached copy), accounted under ``role``. With ``json_mode``
+        a JSON reply is asked for: constrained by ``schema`` (structured outputs) while the server
+        takes it, else ``json_object``, else nothing."""
         c = self.config
         params: dict[str, object] = {"temperature": c.temperature, "max_tokens": max_tokens or c.max_tokens}
         if c.seed is not None:
             params["seed"] = c.seed
-        if json_mode and self._json_ok:
+        if json_mode and schema is not None and self._schema_ok:
+            params["response_format"] = {
+                "type": "json_schema",
+                "json_schema": {"name": role, "schema": schema, "strict": True},
+            }
+        elif json_mode and self._json_ok:
             params["response_format"] = {"type": "json_object"}
         if logprobs and self._logprobs_ok:
             params.update(logprobs=True, top_logprobs=c.top_logprobs)
@@ -201,9 +229,12 @@ class ChatClient:
             if hit is not None:
                 self.usage.add(role, cached=True)
                 log.debug("openai %s: cache hit", role)
-                return _reply_from_json(hit)
+                reply = _reply_from_json(hit)
+                self.usage.served_by(role, reply.served_model or c.model)
+                return reply
         reply = self._request(role, messages, params)
         self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
+        self.usage.served_by(role, reply.served_model or c.model)
         log.debug("openai %s: %d+%d tokens", role, reply.prompt_tokens, reply.completion_tokens)
         if key is not None:
             self.cache.put(key, _reply_to_json(reply), role=role, model=c.model)
@@ -228,12 +259,16 @@ class ChatClient:
 
         client = self._get_client()
         try:
-            try:
-                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
-            except openai.BadRequestError as e:
-                if not self._drop_optional(params, str(e)):
-                    raise
-                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
+            while True:
+                try:
+                    resp = client.chat.completions.create(
+                        model=self.config.model, messages=messages, **params
+                    )
+                    break
+                except openai.BadRequestError as e:
+                    # Each pass drops at least one optional parameter, so this ends.
+                    if not self._drop_optional(role, params, str(e)):
+                        raise
         except openai.APITimeoutError as e:
             raise self._fail(role, "timeout", f"no reply within {self.config.timeout_s:g} s") from e
         except openai.APIConnectionError as e:
@@ -260,28 +295,45 @@ class ChatClient:
                 tuple((a.token, float(a.logprob)) for a in (t.top_logprobs or [t])) for t in lp.content[:4]
             )
         usage = getattr(resp, "usage", None)
+        served = getattr(resp, "model", None)
+        fingerprint = getattr(resp, "system_fingerprint", None)
         return ChatReply(
             text=msg.content or "",
             refusal=getattr(msg, "refusal", None),
+            served_model=served if isinstance(served, str) else "",
+            system_fingerprint=fingerprint if isinstance(fingerprint, str) else None,
             top_logprobs=top,
             prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
             completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
         )
 
-    def _drop_optional(self, params: dict, message: str) -> bool:
-        """After a 400: turn off what the error names (JSON mode, logprobs; both if it names
-        neither). True when something was dropped and the request is worth sending again."""
+    def _drop_optional(self, role: str, params: dict, message: str) -> bool:
+        """After a 400: turn off what the error names, and only that: structured outputs (down to
+        ``json_object``), JSON mode, logprobs. True when something was dropped and the request is
+        worth sending again; a 400 that names none of them (a context overflow, a bad image) is an
+        error of that call and changes nothing."""
         msg = message.lower()
-        names_json, names_lp = ("response_format" in msg or "json" in msg), "logprob" in msg
+        names_format = any(w in msg for w in _FORMAT_WORDS)
+        names_lp = "logprob" in msg
         dropped = False
-        if "response_format" in params and (names_json or not names_lp):
-            del params["response_format"]
-            self._json_ok, dropped = False, True
-            self.fallbacks["json_mode"] += 1
-        if "logprobs" in params and (names_lp or not names_json):
+        fmt = params.get("response_format")
+        if isinstance(fmt, dict) and names_format:
+            if fmt.get("type") == "json_schema":
+                self._schema_ok = False
+                self.note_fallback(role, "json_schema")
+                if self._json_ok:
+                    params["response_format"] = {"type": "json_object"}
+                else:
+                    del params["response_format"]
+            else:
+                del params["response_format"]
+                self._json_ok = False
+                self.note_fallback(role, "json_mode")
+            dropped = True
+        if "logprobs" in params and names_lp:
             del params["logprobs"], params["top_logprobs"]
             self._logprobs_ok, dropped = False, True
-            self.fallbacks["logprobs"] += 1
+            self.note_fallback(role, "logprobs")
         return dropped
 
     def __getstate__(self) -> dict:

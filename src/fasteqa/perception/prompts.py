@@ -197,6 +197,46 @@ def _norm(s: str) -> str:
     return re.sub(r"\s+", " ", s.strip().lower())
 
 
+def parser_schema(vocabulary: Sequence[str]) -> dict:
+    """JSON schema of the parser's reply (structured outputs): at least one target, rooms and a
+    target's room from ``vocabulary`` (or null), the type one of ``QUESTION_TYPES``."""
+    rooms = list(dict.fromkeys(vocabulary))
+    return {
+        "type": "object",
+        "properties": {
+            "targets": {
+                "type": "array",
+                "minItems": 1,
+                "items": {
+                    "type": "object",
+                    "properties": {
+                        "name": {"type": "string", "minLength": 1},
+                        "room": {"anyOf": [{"type": "string", "enum": rooms}, {"type": "null"}]},
+                    },
+                    "required": ["name", "room"],
+                    "additionalProperties": False,
+                },
+            },
+            "rooms": {"type": "array", "items": {"type": "string", "enum": rooms}},
+            "question_type": {"type": "string", "enum": list(QUESTION_TYPES)},
+        },
+        "required": ["targets", "rooms", "question_type"],
+        "additionalProperties": False,
+    }
+
+
+def rooms_schema(vocabulary: Sequence[str]) -> dict:
+    """JSON schema of the room classifier's reply: ``{"rooms": [...]}`` from ``vocabulary``."""
+    return {
+        "type": "object",
+        "properties": {
+            "rooms": {"type": "array", "items": {"type": "string", "enum": list(dict.fromkeys(vocabulary))}}
+        },
+        "required": ["rooms"],
+        "additionalProperties": False,
+    }
+
+
 def parsed_question_from_json(obj: Mapping, vocabulary: Sequence[str], source: str) -> ParsedQuestion:
     """Validate the parser's JSON reply; ValueError when it is unusable (no targets, wrong types).
     Rooms outside ``vocabulary`` are dropped (also as target qualifiers); unknown types -> other."""
