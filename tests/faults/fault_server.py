@@ -32,13 +32,15 @@ PARSER_JSON = {"targets": ["sofa"], "rooms": ["living room"], "question_type": "
 TEXT = "I looked at the views.\nStop: yes\nAnswer: A\nScore: 5"
 
 
-def completion(content: str | None, refusal: str | None = None, n_choices: int = 1) -> dict:
+def completion(
+    content: str | None, refusal: str | None = None, n_choices: int = 1, model: str = "fault-model"
+) -> dict:
     message = {"role": "assistant", "content": content, "refusal": refusal}
     return {
         "id": "chatcmpl-fault",
         "object": "chat.completion",
         "created": int(time.time()),
-        "model": "fault-model",
+        "model": model,
         "choices": [
             {"index": 0, "message": message, "finish_reason": "stop", "logprobs": None}
             for _ in range(n_choices)
@@ -53,6 +55,7 @@ class FaultServer:
         self.retry_after = retry_after
         self.hang_s = hang_s
         self.fail_times: int | None = None
+        self.served_model = "fault-model"  # the id healthy replies name
         self.requests = 0
         self.keys: list[str] = []
         self._lock = threading.Lock()
@@ -109,7 +112,8 @@ class FaultServer:
                 self.fail_times -= 1
         if mode == "healthy":
             json_mode = (body.get("response_format") or {}).get("type") in ("json_object", "json_schema")
-            self._send(h, 200, completion(json.dumps(PARSER_JSON) if json_mode else TEXT))
+            text = json.dumps(PARSER_JSON) if json_mode else TEXT
+            self._send(h, 200, completion(text, model=self.served_model))
         elif mode == "429":
             err = {"error": {"message": "rate limited", "type": "rate_limit_error", "code": "rate_limit"}}
             self._send(h, 429, err, {"Retry-After": f"{self.retry_after:g}"})

@@ -202,3 +202,32 @@ def test_malformed_bodies_to_the_parser_fall_back_and_the_episode_runs(server, b
     assert main(argv) == 0
     (row,) = rows_of(tmp_path / "r")
     assert row["error"] is None and server.requests == 2  # asked again once, then the lexical parser
+
+
+def test_rows_summary_and_report_name_the_served_model_and_fallbacks(server, bench, tmp_path, capsys):
+    """The served model id (not the configured alias) and every fallback reach rows, summary,
+    report and one CLI warning line."""
+    out = tmp_path / "run"
+    server.served_model = "qwen2.5-1.5b-instruct-q4_k_m"
+    server.mode, server.fail_times = "malformed", 1  # the parser's first request: lexical fallback
+    assert _eval(bench, out, server.url, "--limit", "1", "--no-preflight") == 0
+    text = capsys.readouterr().out
+    warning = [ln for ln in text.splitlines() if ln.startswith("warning:")]
+    assert len(warning) == 1 and "1 model fallbacks (parser 1)" in warning[0] and "summary.json" in warning[0]
+    (row,) = rows_of(out)
+    assert row["served_models"]["reasoner"] == ["qwen2.5-1.5b-instruct-q4_k_m"]
+    assert row["fallbacks"] == {"parser": {"parser": 1}}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["served_models"] == row["served_models"]
+    assert summary["fallbacks"] == {"parser": 1}
+    html = (out / rundir.REPORT_HTML).read_text()
+    assert "id='served-models'" in html and "qwen2.5-1.5b-instruct-q4_k_m" in html
+    assert "id='fallbacks'" in html
+
+
+def test_no_fallback_no_warning(server, bench, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert _eval(bench, out, server.url, "--limit", "1", "--no-preflight") == 0
+    assert "warning:" not in capsys.readouterr().out
+    (row,) = rows_of(out)
+    assert row["fallbacks"] == {} and row["served_models"]["parser"] == ["fault-model"]

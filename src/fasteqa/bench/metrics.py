@@ -269,7 +269,29 @@ def summarize(
         else _sum_counts(tokens) or None,
         # Roles served by the simulator's ground truth in any episode: a run with any is an oracle run.
         "oracle_roles": list(dict.fromkeys(role for r in rows for role in r.get("oracle_roles") or ())),
+        "served_models": served_models(rows),
+        "fallbacks": fallback_counts(rows),
     }
+
+
+def served_models(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[str]]:
+    """{role: [model ids the servers reported]} over the rows (row key ``served_models``)."""
+    out: dict[str, list[str]] = {}
+    for r in rows:
+        for role, ids in (r.get("served_models") or {}).items():
+            acc = out.setdefault(role, [])
+            acc.extend(i for i in ids if i not in acc)
+    return {role: sorted(ids) for role, ids in sorted(out.items())}
+
+
+def fallback_counts(rows: Sequence[Mapping[str, Any]]) -> dict[str, int]:
+    """{kind: count} of the model fallbacks over the rows' ``fallbacks`` {role: {kind: n}}."""
+    out: dict[str, int] = {}
+    for r in rows:
+        for kinds in (r.get("fallbacks") or {}).values():
+            for kind, n in kinds.items():
+                out[kind] = out.get(kind, 0) + int(n)
+    return dict(sorted(out.items()))
 
 
 def __getattr__(name: str) -> Any:

@@ -73,6 +73,9 @@ def _print_summary(summary: dict[str, Any], out_dir: Path) -> None:
         echo(f"mean step time {t:.3f} s")
     echo(f"report: {out_dir / rundir.REPORT_HTML}")
     log.info("summary: %s", json.dumps(summary, default=str))
+    warning = fallback_warning(summary.get("fallbacks"), out_dir)
+    if warning:
+        echo(warning)
     n_errors = int(summary.get("n_errors") or 0)
     if n_errors:
         echo(
@@ -95,6 +98,18 @@ def _evaluate(out: Path, **kw: Any):
     except CircuitOpen as e:
         log.info("%s", e)
         return None, e
+
+
+def fallback_warning(fallbacks: Any, out_dir: Path) -> str | None:
+    """One warning line when any model fallback happened (None when none did)."""
+    if not fallbacks:
+        return None
+    total = sum(int(n) for n in fallbacks.values())
+    kinds = ", ".join(f"{k} {n}" for k, n in fallbacks.items())
+    return (
+        f"warning: {total} model fallbacks ({kinds}); see 'fallbacks' in "
+        f"{out_dir / rundir.SUMMARY_JSON} and in the rows of {out_dir / rundir.RESULTS_JSONL}"
+    )
 
 
 def oracle_label(oracle_roles: Any) -> str:

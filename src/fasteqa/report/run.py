@@ -101,6 +101,7 @@ def run_html(
         *_category_section(summary),
         *_step_time_section(summary),
         *_model_calls_section(summary),
+        *_provenance_section(summary),
         f"<h2>Episodes ({len(rows)})</h2>",
         _episode_table(out, rows),
     ]
@@ -168,6 +169,35 @@ def _model_calls_section(summary: Mapping[str, Any]) -> list[str]:
         if call_rows
         else "<p class='muted'>no model calls recorded</p>"
     )
+    return body
+
+
+def _provenance_section(summary: Mapping[str, Any]) -> list[str]:
+    """Which models answered each role (as the servers named them) and the fallbacks taken."""
+    body = ["<h2>Served models and fallbacks</h2>"]
+    served = summary.get("served_models") or {}
+    fallbacks = summary.get("fallbacks") or {}
+    if served:
+        body.append(
+            H.table(
+                ["role", "served model"],
+                [(role, ", ".join(ids)) for role, ids in served.items()],
+                attrs="id='served-models'",
+            )
+        )
+    else:
+        body.append("<p class='muted'>no model-served role recorded</p>")
+    if fallbacks:
+        body.append(
+            H.table(
+                ["fallback", "count"],
+                list(fallbacks.items()),
+                numeric_columns=(1,),
+                attrs="id='fallbacks'",
+            )
+        )
+    else:
+        body.append("<p class='muted' id='fallbacks'>no fallbacks</p>")
     return body
 
 

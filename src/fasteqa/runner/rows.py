@@ -61,8 +61,29 @@ def _base_row(task: EpisodeJob) -> dict[str, Any]:
     }
 
 
+def provenance_fields(provenance: Mapping[str, Mapping[str, int]] | None) -> dict[str, Any]:
+    """``served_models`` {role: [model ids]} and ``fallbacks`` {role: {kind: n}} of a row, from the
+    episode's ``Perception.provenance()`` difference (``served:<id>`` / ``fallback:<kind>`` counts)."""
+    served: dict[str, list[str]] = {}
+    fallbacks: dict[str, dict[str, int]] = {}
+    for role, counts in sorted((provenance or {}).items()):
+        for key, n in sorted(counts.items()):
+            if not n:
+                continue
+            what, _, name = key.partition(":")
+            if what == "served":
+                served.setdefault(role, []).append(name)
+            elif what == "fallback":
+                fallbacks.setdefault(role, {})[name] = int(n)
+    return {"served_models": served, "fallbacks": fallbacks}
+
+
 def build_row(
-    task: EpisodeJob, result: EpisodeResult, usage: Mapping[str, Mapping[str, int]], wall_time_s: float
+    task: EpisodeJob,
+    result: EpisodeResult,
+    usage: Mapping[str, Mapping[str, int]],
+    wall_time_s: float,
+    provenance: Mapping[str, Mapping[str, int]] | None = None,
 ) -> dict[str, Any]:
     """The results.jsonl row of a finished episode (keys of docs/formats.md §2 plus a few more)."""
     q = task.question
@@ -103,6 +124,7 @@ def build_row(
             "episode_time_s": round(wall_time_s, 4),
             "model_calls": model_calls,
             "tokens": {"prompt": prompt_t, "completion": completion_t, "total": prompt_t + completion_t},
+            **provenance_fields(provenance),
             "reasoning": (result.answer.reasoning or "")[:4000],
             "extra_answers": list(q.extra_answers),
             "error": None,
@@ -153,6 +175,8 @@ def error_row(task: EpisodeJob, exc: BaseException, wall_time_s: float = 0.0) ->
             "episode_time_s": round(wall_time_s, 4),
             "model_calls": {},
             "tokens": {"prompt": 0, "completion": 0, "total": 0},
+            "served_models": {},
+            "fallbacks": {},
             "reasoning": "",
             "extra_answers": list(q.extra_answers),
             "error": scrub(f"{type(exc).__name__}: {exc}")[:2000],

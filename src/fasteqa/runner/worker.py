@@ -123,10 +123,12 @@ def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | N
             budget = agent.step_budget(sim.navigable_area_m2)
             observers.append(_StepReporter(task.label, budget, step_sink))
         usage_before = _usage(perception)
+        prov_before = _provenance(perception)
         # The agent gets the question as asked and its start, never the ground truth.
         result = agent.run(sim, question.task(start), _Tee(observers) if observers else None)
         usage = _usage_delta(_usage(perception), usage_before)
-        row = build_row(task, result, usage, time.perf_counter() - t0)
+        provenance = _usage_delta(_provenance(perception), prov_before)
+        row = build_row(task, result, usage, time.perf_counter() - t0, provenance=provenance)
         floor = sim.floor_height_m  # habitat: the storey the episode ran on
         row["floor_height_m"] = None if floor is None else round(float(floor), 4)
         row = judge_row(row, perception, config, task.judge_cache)
@@ -184,6 +186,13 @@ def _save_traceback(episode_dir: Path, exc: BaseException) -> None:
 def _usage(perception: Any) -> dict[str, dict[str, int]]:
     try:
         return perception.usage()
+    except AttributeError:
+        return {}
+
+
+def _provenance(perception: Any) -> dict[str, dict[str, int]]:
+    try:
+        return perception.provenance()
     except AttributeError:
         return {}
 
