@@ -20,6 +20,7 @@ from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
+from fasteqa.perception.concurrent import sense_view
 from fasteqa.records import STAGES, ActionKind, EpisodeResult, StepRecord, StepType, counts_toward_budget
 from fasteqa.sim.base import Simulator
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
@@ -90,9 +91,9 @@ class Episode:
             self.mapper.integrate(obs.depth, obs.K, obs.T_world_camera)
             self.mapper.update((obs.pose.x, obs.pose.y))
         with t("perception"):
-            rooms = p.room_classifier.classify(obs, self.room_vocabulary)
-            clip = p.target_relevance.score(obs, [target.text for target in self.parsed.targets])
-            vqa = p.question_relevance.p_yes(obs, self.task.question)
+            # independent requests: concurrent when their backends are model servers
+            targets = [target.text for target in self.parsed.targets]
+            rooms, clip, vqa = sense_view(p, obs, self.room_vocabulary, targets, self.task.question)
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
         ctx = StepContext(self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms)
         with t("planning"):

@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import re
+import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -79,6 +80,9 @@ class OpenAIConfig:
     """Alternatives per token requested with logprobs (OpenAI allows at most 20)."""
     room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
     """Room types the parser may name as relevant rooms R."""
+    max_concurrency: int = 4
+    """Requests of one agent step this endpoint may have in flight at once (room classification,
+    question relevance, ...: ``perception.concurrent``); 1 sends them one after another."""
     judge_prompt_file: str | None = None
     """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
     ``{prediction}``); None = the packaged ``judge`` prompt."""
@@ -101,6 +105,10 @@ class OpenAIConfig:
         check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
         check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
         check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
+        if isinstance(self.max_concurrency, bool) or not isinstance(self.max_concurrency, int) or (
+            self.max_concurrency < 1
+        ):
+            raise ConfigError(f"openai.max_concurrency must be an int >= 1, got {self.max_concurrency!r}")
         if not self.room_vocabulary:
             raise ConfigError("openai.room_vocabulary must not be empty")
 
@@ -134,13 +142,23 @@ class ChatClient:
         self.fallbacks: Counter = Counter()  # "parser", "json_mode", "logprobs", "unread_stop", ...
         self._client = None
         self._secret: str | None = None
+        self._lock = threading.Lock()  # accounting and the lazily made client (concurrent calls)
         self._schema_ok = config.json_schema
         self._json_ok = config.json_mode
         self._logprobs_ok = config.logprobs
 
     # ------------------------------------------------------------------ transport
 
+    @property
+    def max_concurrency(self) -> int:
+        """Requests of one step that may be in flight at once (``perception.concurrent``)."""
+        return self.config.max_concurrency
+
     def _get_client(self):
+        with self._lock:
+            return self._make_client()
+
+    def _make_client(self):
         if self._client is None:
             try:
                 import openai
@@ -172,8 +190,9 @@ class ChatClient:
 
     def note_fallback(self, role: str, kind: str) -> None:
         """Count a fallback of ``kind`` in ``role`` (``fallbacks`` and the per-role usage)."""
-        self.fallbacks[kind] += 1
-        self.usage.fallback(role, kind)
+        with self._lock:
+            self.fallbacks[kind] += 1
+            self.usage.fallback(role, kind)
 
     def _fail(self, role: str, kind: str, detail: str) -> ModelResponseError:
         """The error of a failed ``role`` call, naming role, model and server."""
@@ -227,14 +246,16 @@ class ChatClient:
             key = self.cache.key(role, c.model, text_only, image_hashes, cache_params)
             hit = self.cache.get(key)
             if hit is not None:
-                self.usage.add(role, cached=True)
                 log.debug("openai %s: cache hit", role)
                 reply = _reply_from_json(hit)
-                self.usage.served_by(role, reply.served_model or c.model)
+                with self._lock:
+                    self.usage.add(role, cached=True)
+                    self.usage.served_by(role, reply.served_model or c.model)
                 return reply
         reply = self._request(role, messages, params)
-        self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
-        self.usage.served_by(role, reply.served_model or c.model)
+        with self._lock:
+            self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
+            self.usage.served_by(role, reply.served_model or c.model)
         log.debug("openai %s: %d+%d tokens", role, reply.prompt_tokens, reply.completion_tokens)
         if key is not None:
             self.cache.put(key, _reply_to_json(reply), role=role, model=c.model)
@@ -341,7 +362,12 @@ class ChatClient:
         # worker reads the key from its own environment when it first calls the server.
         state = dict(self.__dict__)
         state.update(_client=None, _secret=None)
+        del state["_lock"]
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
 
 # ----------------------------------------------------------------------------- helpers
