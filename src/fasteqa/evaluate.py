@@ -366,6 +366,13 @@ def preflight(config: Any) -> None:
     roles = [r for r in ROLES if getattr(perception, r, None) == "openai"]
     if not roles or settings is None:
         return
+    endpoints = getattr(settings, "endpoints", None)
+    groups = endpoints(roles) if callable(endpoints) else {None: roles}
+    for group in groups.values():  # each endpoint once (per-role overrides: perception.openai.roles)
+        _preflight_endpoint(settings.for_role(group[0]) if hasattr(settings, "for_role") else settings, group)
+
+
+def _preflight_endpoint(settings: Any, roles: list[str]) -> None:
     import dataclasses as dc
 
     from fasteqa.perception.openai_chat import ChatClient

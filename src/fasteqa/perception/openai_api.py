@@ -77,6 +77,18 @@ class OpenAIBackend(ChatClient):
         """The registry's constructor convention (``settings`` is ``config.openai``)."""
         return cls(settings, cache=cache, fallback_parser=fallback_parser)
 
+    def for_role(self, role: str) -> OpenAIBackend:
+        """The backend serving ``role``: this one, or for a role with endpoint overrides
+        (``OpenAIConfig.roles``) a separate backend with its own client (made once)."""
+        if role not in self.config.roles:
+            return self
+        per_role = self.__dict__.setdefault("_per_role", {})
+        if role not in per_role:
+            per_role[role] = OpenAIBackend(
+                self.config.for_role(role), cache=self.cache, fallback_parser=self._fallback.parser
+            )
+        return per_role[role]
+
     def __repr__(self) -> str:
         return f"OpenAIBackend(model={self.config.model!r}, base_url={self.config.base_url!r})"
 

@@ -14,8 +14,9 @@ import re
 import threading
 import time
 from collections import Counter
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -32,6 +33,10 @@ log = logging.getLogger(__name__)
 _FORMAT_WORDS = (
     "response_format", "json_schema", "json_object", "json mode", "json_mode", "structured output"
 )
+
+# Roles of the openai backend, and the endpoint settings each may override (``OpenAIConfig.roles``).
+ENDPOINT_ROLES = ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
+ENDPOINT_KEYS = ("base_url", "model", "api_key_env")
 
 # Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
 BODY_FAILURES = ("malformed", "html", "empty")
@@ -83,6 +88,10 @@ class OpenAIConfig:
     max_concurrency: int = 4
     """Requests of one agent step this endpoint may have in flight at once (room classification,
     question relevance, ...: ``perception.concurrent``); 1 sends them one after another."""
+    roles: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Per-role endpoint overrides, {role: {base_url, model, api_key_env}}: e.g. the reasoner on a
+    local server and ``{"judge": {"model": "gpt-4o", "base_url": null}}`` on the OpenAI API. A role
+    with overrides gets its own client; every other setting is shared."""
     judge_prompt_file: str | None = None
     """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
     ``{prediction}``); None = the packaged ``judge`` prompt."""
@@ -111,6 +120,35 @@ class OpenAIConfig:
             raise ConfigError(f"openai.max_concurrency must be an int >= 1, got {self.max_concurrency!r}")
         if not self.room_vocabulary:
             raise ConfigError("openai.room_vocabulary must not be empty")
+        if not isinstance(self.roles, Mapping):
+            raise ConfigError(f"openai.roles must map roles to endpoint settings, got {self.roles!r}")
+        roles = {}
+        for role, over in self.roles.items():
+            if role not in ENDPOINT_ROLES:
+                raise ConfigError(f"openai.roles: unknown role {role!r}; valid: {', '.join(ENDPOINT_ROLES)}")
+            if not isinstance(over, Mapping) or set(over) - set(ENDPOINT_KEYS):
+                raise ConfigError(
+                    f"openai.roles.{role} must set only {', '.join(ENDPOINT_KEYS)}, got {over!r}"
+                )
+            roles[role] = dict(over)
+        object.__setattr__(self, "roles", roles)
+        for role in roles:
+            self.for_role(role)  # the overridden endpoint is checked like the shared one
+
+    def for_role(self, role: str) -> OpenAIConfig:
+        """The settings ``role`` is served with: these, with the role's endpoint overrides."""
+        over = self.roles.get(role)
+        if not over:
+            return self
+        return dataclasses.replace(self, **over, roles={})
+
+    def endpoints(self, roles: Sequence[str]) -> dict[tuple, list[str]]:
+        """The distinct endpoints (base_url, model, api_key_env) serving ``roles``, with their roles."""
+        out: dict[tuple, list[str]] = {}
+        for role in roles:
+            c = self.for_role(role)
+            out.setdefault((c.base_url, c.model, c.api_key_env), []).append(role)
+        return out
 
 
 @dataclass(frozen=True)
