@@ -469,3 +469,31 @@ def test_backend_passes_the_conformance_checker(server):
     b = make(server)
     assert check_perception(b) == ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
     assert b.p_yes_source["logprobs"] > 0 and not b.fallbacks
+
+
+def test_images_go_at_the_observation_resolution_by_default(server):
+    server.push(Reply("Stop: no"))
+    b = make(server)
+    b.should_stop(QUESTION, PARSED, memory(1), obs(h=120, w=160))
+    for url in image_parts(server.requests[0]):
+        img = Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1])))
+        assert img.size in ((64, 48), (160, 120))  # as observed, not downscaled
+
+
+def test_max_images_per_request_drops_lowest_scores_first(server):
+    items = [
+        MemoryItem(0, step=i, observation=obs(i), score=s, clip_score=s, vqa_score=s)
+        for i, s in enumerate([0.9, 0.2, 0.5, 0.2])
+    ]
+    server.push(Reply("Stop: no"), Reply("Answer: A"))
+    b = make(server, max_images_per_request=3)
+    b.should_stop(QUESTION, PARSED, items, obs(9))  # current view + the two best memory views
+    assert len(image_parts(server.requests[0])) == 3
+    b.answer(QUESTION, PARSED, items)  # three memory views: the later of the two 0.2 views dropped
+    sent = image_parts(server.requests[1])
+    assert len(sent) == 3
+    expected = OpenAIBackend(b.config)._content("x", [items[i].observation.rgb for i in (0, 1, 2)])[0]
+    assert sent == [p["image_url"]["url"] for p in expected[1:]]
+    assert b.usage.fallbacks["reasoner"] == {"images_dropped": 3}
+    with pytest.raises(ConfigError, match="max_images_per_request"):
+        OpenAIConfig(max_images_per_request=0)

@@ -16,8 +16,9 @@ class MemoryConfig:
     """Views kept per target (paper: 3)."""
     lam: float = 0.7
     """λ, the weight of target relevance (CLIP role) against question relevance (VLM p(yes))."""
-    downsample: int = 4
-    """Kept views are stored at 1/downsample of the camera resolution."""
+    downsample: int = 1
+    """Kept views are stored at 1/downsample of the camera resolution (1: the observation's own
+    resolution, what the stop and answer prompts of a model reasoner then see, as in the paper)."""
     dedup_distance_m: float = 0.5
     """Two views closer than this and ..."""
     dedup_yaw_deg: float = 25.0

@@ -66,9 +66,9 @@ class Usage:
         if model:
             self.served.setdefault(role, Counter())[model] += 1
 
-    def fallback(self, role: str, kind: str) -> None:
-        """Count one fallback of ``kind`` in ``role``."""
-        self.fallbacks.setdefault(role, Counter())[kind] += 1
+    def fallback(self, role: str, kind: str, n: int = 1) -> None:
+        """Count ``n`` fallbacks of ``kind`` in ``role``."""
+        self.fallbacks.setdefault(role, Counter())[kind] += n
 
     def provenance(self) -> dict[str, dict[str, int]]:
         """Per role, ``served:<model id>`` and ``fallback:<kind>`` counts (flat, so that the runner

@@ -187,6 +187,7 @@ class OpenAIBackend(ChatClient):
         current: Observation | None = None,
     ) -> StopDecision:
         """Stop when the final line says "Stop: yes"; unreadable -> continue (counted)."""
+        memory = self._capped(memory, 1 if current is not None else 0)
         fields = prompts.reasoner_fields(question, parsed, memory, current is not None)
         images = [m.observation.rgb for m in memory] + ([current.rgb] if current is not None else [])
         reply = self._ask("reasoner", prompts.render("stop", **fields), images)
@@ -205,6 +206,7 @@ class OpenAIBackend(ChatClient):
         chain_of_thought: bool = True,
     ) -> AnswerResult:
         """A letter (multiple choice) or phrase from the "Answer:" line; "" when unreadable."""
+        memory = self._capped(memory, 0)
         fields = prompts.reasoner_fields(question, parsed, memory)
         name = "answer" if chain_of_thought else "answer_no_cot"
         reply = self._ask("reasoner", prompts.render(name, **fields), [m.observation.rgb for m in memory])
@@ -215,6 +217,23 @@ class OpenAIBackend(ChatClient):
             self.note_fallback("reasoner", "unread_answer")
         reasoning = reply.text.strip() if chain_of_thought else ""
         return AnswerResult(answer=value or "", reasoning=reasoning, raw=reply.text)
+
+    def _capped(self, memory: Sequence[MemoryItem], extra: int) -> list[MemoryItem]:
+        """The memory views that fit ``max_images_per_request`` beside ``extra`` other images: the
+        lowest scores are dropped first (of equal scores the later view), the rest keep their
+        order; the number dropped is counted (``images_dropped``)."""
+        cap = self.config.max_images_per_request
+        memory = list(memory)
+        if cap is None or len(memory) + extra <= cap:
+            return memory
+        room = max(cap - extra, 0)
+        ranked = sorted(range(len(memory)), key=lambda i: (-memory[i].score, memory[i].step, i))
+        keep = set(ranked[:room])
+        dropped = len(memory) - len(keep)
+        with self._lock:
+            self.fallbacks["images_dropped"] += dropped
+            self.usage.fallback("reasoner", "images_dropped", dropped)
+        return [m for i, m in enumerate(memory) if i in keep]
 
     def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
         """LLM-Match σ in 1..5 (judge role); ModelResponseError when no rating can be read."""

@@ -66,8 +66,14 @@ class OpenAIConfig:
     """Sampling seed sent to the server; None sends none."""
     max_tokens: int = 512
     """Completion token limit of the reasoning roles (stop, answer, judge, parser)."""
-    max_image_side_px: int = 512
-    """Images are downscaled so that their longer side is at most this many pixels."""
+    max_image_side_px: int | None = None
+    """Images are downscaled so that their longer side is at most this many pixels; None sends
+    them at the observation's resolution (memory views at ``agent.memory.downsample``)."""
+    max_images_per_request: int | None = None
+    """At most this many images per request (vLLM's ``--limit-mm-per-prompt``); None = no cap.
+    Over the cap, the stop and answer prompts keep the current view and drop memory views lowest
+    score first (of equal scores the later view); the dropped views are counted per role
+    (``fallbacks``: ``images_dropped``)."""
     image_format: str = "jpeg"
     """Encoding of the base64 data URLs: ``jpeg`` or ``png``."""
     image_detail: str = "auto"
@@ -110,7 +116,17 @@ class OpenAIConfig:
             raise ConfigError(f"openai.max_retries must be an int >= 0, got {self.max_retries!r}")
         check_range("openai.temperature", self.temperature, 0.0, 2.0)
         check_positive("openai.max_tokens", self.max_tokens)
-        check_positive("openai.max_image_side_px", self.max_image_side_px)
+        if self.max_image_side_px is not None:
+            check_positive("openai.max_image_side_px", self.max_image_side_px)
+        if self.max_images_per_request is not None and (
+            isinstance(self.max_images_per_request, bool)
+            or not isinstance(self.max_images_per_request, int)
+            or self.max_images_per_request < 1
+        ):
+            raise ConfigError(
+                "openai.max_images_per_request must be an int >= 1 or null, "
+                f"got {self.max_images_per_request!r}"
+            )
         check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
         check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
         check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
@@ -245,7 +261,8 @@ class ChatClient:
         parts: list[dict] = [{"type": "text", "text": prompt}]
         hashes = []
         for rgb in images:
-            small = resize_max_side(rgb, self.config.max_image_side_px)
+            side = self.config.max_image_side_px
+            small = rgb if side is None else resize_max_side(rgb, side)
             hashes.append(image_hash(small))
             url = data_url(small, self.config.image_format)
             parts.append({"type": "image_url", "image_url": {"url": url, "detail": self.config.image_detail}})
