@@ -293,6 +293,9 @@ def _run_locked(
         )
     if tasks and opts.preflight:
         preflight(config)
+    num_gpus, copies = hf_resources(config, opts)
+    if copies:
+        prog.message(copies)
 
     streak: list[tuple[Any, ...]] = []
 
@@ -311,7 +314,7 @@ def _run_locked(
         def on_failure(task: EpisodeJob, exc: BaseException) -> None:
             on_result(task, error_row(task, exc))
 
-        executor = make_executor(opts.executor, opts.workers, opts.ray_address)
+        executor = make_executor(opts.executor, opts.workers, opts.ray_address, num_gpus=num_gpus)
         try:
             executor.run(tasks, run_episode, on_result, on_failure, on_step=prog.step)
         except BaseException:
@@ -351,6 +354,33 @@ def _check_streak(streak: list[tuple[Any, ...]], row: dict, limit: int) -> None:
             server=err.get("server"),
             kind=err.get("kind"),
         )
+
+
+def hf_resources(config: Any, opts: EvalOptions) -> tuple[float, str | None]:
+    """(GPUs per Ray task, the line saying how many model copies load) for the roles on the hf
+    backend; (0.0, None) when no role is. Every worker process loads its own copy of each model:
+    ``--workers N`` loads N copies, Ray one per task process (each task asks for 1 GPU on CUDA)."""
+    perception = getattr(config, "perception", None)
+    try:
+        from fasteqa.perception.base import ROLES
+    except ImportError:
+        return 0.0, None
+    roles = [r for r in ROLES if getattr(perception, r, None) == "hf"]
+    settings = getattr(perception, "hf", None)
+    if not roles or settings is None:
+        return 0.0, None
+    from fasteqa.perception.hf import models_for_roles, wants_gpu
+
+    models = ", ".join(models_for_roles(settings, roles)) or "(none named)"
+    gpu = wants_gpu(settings)
+    if opts.executor == "ray":
+        where = "on a GPU each (num_gpus=1)" if gpu else "on CPU"
+        line = f"hf backend ({', '.join(roles)}): every Ray worker process loads its own copy of {models}"
+        return (1.0 if gpu else 0.0), f"{line}, {where}"
+    n = opts.workers
+    where = "on the GPU" if gpu else "on CPU"
+    copies = "1 copy" if n == 1 else f"{n} copies, one per worker"
+    return 0.0, f"hf backend ({', '.join(roles)}): --workers {n} loads {copies} of {models} {where}"
 
 
 def preflight(config: Any) -> None:

@@ -368,3 +368,42 @@ class HFBackend:
         self.fallbacks["parser"] += 1
         self.usage.fallback("parser", "parser")
         return self._fallback.parse(question, choices)
+
+
+# Which HFConfig model field each role loads.
+ROLE_MODEL_FIELDS = {
+    "parser": ("llm_model",),
+    "room_classifier": ("vlm_model",),
+    "target_relevance": ("clip_model",),
+    "question_relevance": ("vlm_model",),
+    "room_heatmap": ("heatmap_model", "clip_model"),
+    "reasoner": ("vlm_model",),
+}
+
+
+def models_for_roles(config: HFConfig, roles: Sequence[str]) -> list[str]:
+    """The distinct models a worker loads for ``roles`` on the hf backend (heatmap: its own model,
+    else ``clip_model``)."""
+    out: list[str] = []
+    for role in roles:
+        for name in ROLE_MODEL_FIELDS.get(role, ()):
+            model = getattr(config, name, None)
+            if model:
+                if model not in out:
+                    out.append(model)
+                break
+    return out
+
+
+def wants_gpu(config: HFConfig) -> bool:
+    """Whether hf models run on CUDA: ``cuda``/``cuda:N``, or ``auto`` where CUDA is available
+    (torch is imported only to ask that)."""
+    if config.device.startswith("cuda"):
+        return True
+    if config.device != "auto":
+        return False
+    try:
+        import torch
+    except ImportError:
+        return False
+    return bool(torch.cuda.is_available())

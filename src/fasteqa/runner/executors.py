@@ -236,12 +236,21 @@ class RayExecutor:
     Joins the running Ray instance when there is one (``ray.init`` already called), else connects
     to ``address`` (or ``RAY_ADDRESS``; None starts a local instance). Each task asks for
     ``num_cpus`` CPUs; at most ``max_in_flight`` are submitted at once (default: twice the
-    cluster's CPUs) so that results stream back and are written as they finish.
+    cluster's CPUs) so that results stream back and are written as they finish. ``num_gpus`` > 0
+    makes each task ask for that many GPUs (an ``hf`` backend on CUDA), so that Ray places the
+    tasks, and the model copies they load, on GPU nodes and runs at most one per GPU.
     """
 
-    def __init__(self, address: str | None = None, num_cpus: float = 1.0, max_in_flight: int | None = None):
+    def __init__(
+        self,
+        address: str | None = None,
+        num_cpus: float = 1.0,
+        max_in_flight: int | None = None,
+        num_gpus: float = 0.0,
+    ):
         self.address = address
         self.num_cpus = num_cpus
+        self.num_gpus = num_gpus
         self.max_in_flight = max_in_flight
 
     def run(
@@ -262,7 +271,10 @@ class RayExecutor:
                 include_dashboard=False,
                 log_to_driver=False,
             )
-        remote = ray.remote(num_cpus=self.num_cpus, max_retries=1)(_ray_call)
+        resources = {"num_cpus": self.num_cpus}
+        if self.num_gpus > 0:
+            resources["num_gpus"] = self.num_gpus
+        remote = ray.remote(max_retries=1, **resources)(_ray_call)
         limit = self.max_in_flight or max(1, int(2 * ray.cluster_resources().get("CPU", 1)))
         pending = list(reversed(tasks))
         in_flight: dict[Any, Any] = {}
@@ -292,9 +304,12 @@ def _ray_call(fn: EpisodeFn, task: Any) -> dict:
     return fn(task, None)
 
 
-def make_executor(name: str, workers: int = 1, ray_address: str | None = None) -> Executor:
-    """``local`` (in this process when ``workers`` is 1, else a spawn pool) or ``ray``."""
+def make_executor(
+    name: str, workers: int = 1, ray_address: str | None = None, num_gpus: float = 0.0
+) -> Executor:
+    """``local`` (in this process when ``workers`` is 1, else a spawn pool) or ``ray`` (each task
+    asking for ``num_gpus`` GPUs when > 0)."""
     check_choice("executor", name, EXECUTORS)
     if name == "ray":
-        return RayExecutor(address=ray_address)
+        return RayExecutor(address=ray_address, num_gpus=num_gpus)
     return SerialExecutor() if workers == 1 else LocalPoolExecutor(workers)
