@@ -11,10 +11,12 @@ import json
 import logging
 import os
 import re
+import threading
 import time
 from collections import Counter
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -26,6 +28,15 @@ from fasteqa.perception.images import data_url, image_hash, resize_max_side
 from fasteqa.scrub import register_secret, scrub
 
 log = logging.getLogger(__name__)
+
+# Words of a 400 that blame the requested response format (structured outputs / JSON mode).
+_FORMAT_WORDS = (
+    "response_format", "json_schema", "json_object", "json mode", "json_mode", "structured output"
+)
+
+# Roles of the openai backend, and the endpoint settings each may override (``OpenAIConfig.roles``).
+ENDPOINT_ROLES = ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
+ENDPOINT_KEYS = ("base_url", "model", "api_key_env")
 
 # Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
 BODY_FAILURES = ("malformed", "html", "empty")
@@ -55,20 +66,38 @@ class OpenAIConfig:
     """Sampling seed sent to the server; None sends none."""
     max_tokens: int = 512
     """Completion token limit of the reasoning roles (stop, answer, judge, parser)."""
-    max_image_side_px: int = 512
-    """Images are downscaled so that their longer side is at most this many pixels."""
+    max_image_side_px: int | None = None
+    """Images are downscaled so that their longer side is at most this many pixels; None sends
+    them at the observation's resolution (memory views at ``agent.memory.downsample``)."""
+    max_images_per_request: int | None = None
+    """At most this many images per request (vLLM's ``--limit-mm-per-prompt``); None = no cap.
+    Over the cap, the stop and answer prompts keep the current view and drop memory views lowest
+    score first (of equal scores the later view); the dropped views are counted per role
+    (``fallbacks``: ``images_dropped``)."""
     image_format: str = "jpeg"
     """Encoding of the base64 data URLs: ``jpeg`` or ``png``."""
     image_detail: str = "auto"
     """OpenAI image ``detail`` hint: ``auto``, ``low`` or ``high`` (other servers ignore it)."""
     json_mode: bool = True
     """Ask for ``response_format={"type": "json_object"}`` where a JSON reply is expected."""
+    json_schema: bool = True
+    """Where a role has a JSON schema (parser, room classifier), ask for structured outputs,
+    ``response_format={"type": "json_schema", ...}`` (OpenAI, vLLM, llama.cpp). A 400 that names
+    it falls back to ``json_object`` (when ``json_mode``), a 400 naming that to plain text; each
+    fallback is counted (``json_schema``, ``json_mode``)."""
     logprobs: bool = True
     """Ask for logprobs in the p("yes") role."""
     top_logprobs: int = 10
     """Alternatives per token requested with logprobs (OpenAI allows at most 20)."""
     room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
     """Room types the parser may name as relevant rooms R."""
+    max_concurrency: int = 4
+    """Requests of one agent step this endpoint may have in flight at once (room classification,
+    question relevance, ...: ``perception.concurrent``); 1 sends them one after another."""
+    roles: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    """Per-role endpoint overrides, {role: {base_url, model, api_key_env}}: e.g. the reasoner on a
+    local server and ``{"judge": {"model": "gpt-4o", "base_url": null}}`` on the OpenAI API. A role
+    with overrides gets its own client; every other setting is shared."""
     judge_prompt_file: str | None = None
     """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
     ``{prediction}``); None = the packaged ``judge`` prompt."""
@@ -87,12 +116,55 @@ class OpenAIConfig:
             raise ConfigError(f"openai.max_retries must be an int >= 0, got {self.max_retries!r}")
         check_range("openai.temperature", self.temperature, 0.0, 2.0)
         check_positive("openai.max_tokens", self.max_tokens)
-        check_positive("openai.max_image_side_px", self.max_image_side_px)
+        if self.max_image_side_px is not None:
+            check_positive("openai.max_image_side_px", self.max_image_side_px)
+        if self.max_images_per_request is not None and (
+            isinstance(self.max_images_per_request, bool)
+            or not isinstance(self.max_images_per_request, int)
+            or self.max_images_per_request < 1
+        ):
+            raise ConfigError(
+                "openai.max_images_per_request must be an int >= 1 or null, "
+                f"got {self.max_images_per_request!r}"
+            )
         check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
         check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
         check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
+        if isinstance(self.max_concurrency, bool) or not isinstance(self.max_concurrency, int) or (
+            self.max_concurrency < 1
+        ):
+            raise ConfigError(f"openai.max_concurrency must be an int >= 1, got {self.max_concurrency!r}")
         if not self.room_vocabulary:
             raise ConfigError("openai.room_vocabulary must not be empty")
+        if not isinstance(self.roles, Mapping):
+            raise ConfigError(f"openai.roles must map roles to endpoint settings, got {self.roles!r}")
+        roles = {}
+        for role, over in self.roles.items():
+            if role not in ENDPOINT_ROLES:
+                raise ConfigError(f"openai.roles: unknown role {role!r}; valid: {', '.join(ENDPOINT_ROLES)}")
+            if not isinstance(over, Mapping) or set(over) - set(ENDPOINT_KEYS):
+                raise ConfigError(
+                    f"openai.roles.{role} must set only {', '.join(ENDPOINT_KEYS)}, got {over!r}"
+                )
+            roles[role] = dict(over)
+        object.__setattr__(self, "roles", roles)
+        for role in roles:
+            self.for_role(role)  # the overridden endpoint is checked like the shared one
+
+    def for_role(self, role: str) -> OpenAIConfig:
+        """The settings ``role`` is served with: these, with the role's endpoint overrides."""
+        over = self.roles.get(role)
+        if not over:
+            return self
+        return dataclasses.replace(self, **over, roles={})
+
+    def endpoints(self, roles: Sequence[str]) -> dict[tuple, list[str]]:
+        """The distinct endpoints (base_url, model, api_key_env) serving ``roles``, with their roles."""
+        out: dict[tuple, list[str]] = {}
+        for role in roles:
+            c = self.for_role(role)
+            out.setdefault((c.base_url, c.model, c.api_key_env), []).append(role)
+        return out
 
 
 @dataclass(frozen=True)
@@ -104,6 +176,9 @@ class ChatReply:
 
     text: str
     refusal: str | None = None
+    served_model: str = ""
+    """The model id the server reported (``response.model``); "" when it sent none."""
+    system_fingerprint: str | None = None
     top_logprobs: tuple[tuple[tuple[str, float], ...], ...] | None = None
     prompt_tokens: int = 0
     completion_tokens: int = 0
@@ -111,7 +186,8 @@ class ChatReply:
 
 class ChatClient:
     """Chat completions against one endpoint: the client (made when first needed), the response
-    cache, usage accounting, and the 400 fallbacks for JSON mode and logprobs."""
+    cache, usage accounting (calls, tokens, served model ids, fallbacks per role), and the 400
+    fallbacks for structured outputs, JSON mode and logprobs (taken only when the 400 names them)."""
 
     def __init__(self, config: OpenAIConfig, cache: ResponseCache | None = None):
         self.config = config
@@ -120,12 +196,23 @@ class ChatClient:
         self.fallbacks: Counter = Counter()  # "parser", "json_mode", "logprobs", "unread_stop", ...
         self._client = None
         self._secret: str | None = None
+        self._lock = threading.Lock()  # accounting and the lazily made client (concurrent calls)
+        self._schema_ok = config.json_schema
         self._json_ok = config.json_mode
         self._logprobs_ok = config.logprobs
 
     # ------------------------------------------------------------------ transport
 
+    @property
+    def max_concurrency(self) -> int:
+        """Requests of one step that may be in flight at once (``perception.concurrent``)."""
+        return self.config.max_concurrency
+
     def _get_client(self):
+        with self._lock:
+            return self._make_client()
+
+    def _make_client(self):
         if self._client is None:
             try:
                 import openai
@@ -155,6 +242,12 @@ class ChatClient:
         """The endpoint, as error messages name it."""
         return self.config.base_url or "https://api.openai.com/v1"
 
+    def note_fallback(self, role: str, kind: str) -> None:
+        """Count a fallback of ``kind`` in ``role`` (``fallbacks`` and the per-role usage)."""
+        with self._lock:
+            self.fallbacks[kind] += 1
+            self.usage.fallback(role, kind)
+
     def _fail(self, role: str, kind: str, detail: str) -> ModelResponseError:
         """The error of a failed ``role`` call, naming role, model and server."""
         model = self.config.model
@@ -168,7 +261,8 @@ class ChatClient:
         parts: list[dict] = [{"type": "text", "text": prompt}]
         hashes = []
         for rgb in images:
-            small = resize_max_side(rgb, self.config.max_image_side_px)
+            side = self.config.max_image_side_px
+            small = rgb if side is None else resize_max_side(rgb, side)
             hashes.append(image_hash(small))
             url = data_url(small, self.config.image_format)
             parts.append({"type": "image_url", "image_url": {"url": url, "detail": self.config.image_detail}})
@@ -182,13 +276,21 @@ class ChatClient:
         json_mode: bool = False,
         logprobs: bool = False,
         max_tokens: int | None = None,
+        schema: dict | None = None,
     ) -> ChatReply:
-        """One chat completion (or its cached copy), accounted under ``role``."""
+        """One chat completion (or its cached copy), accounted under ``role``. With ``json_mode``
+        a JSON reply is asked for: constrained by ``schema`` (structured outputs) while the server
+        takes it, else ``json_object``, else nothing."""
         c = self.config
         params: dict[str, object] = {"temperature": c.temperature, "max_tokens": max_tokens or c.max_tokens}
         if c.seed is not None:
             params["seed"] = c.seed
-        if json_mode and self._json_ok:
+        if json_mode and schema is not None and self._schema_ok:
+            params["response_format"] = {
+                "type": "json_schema",
+                "json_schema": {"name": role, "schema": schema, "strict": True},
+            }
+        elif json_mode and self._json_ok:
             params["response_format"] = {"type": "json_object"}
         if logprobs and self._logprobs_ok:
             params.update(logprobs=True, top_logprobs=c.top_logprobs)
@@ -199,11 +301,16 @@ class ChatClient:
             key = self.cache.key(role, c.model, text_only, image_hashes, cache_params)
             hit = self.cache.get(key)
             if hit is not None:
-                self.usage.add(role, cached=True)
                 log.debug("openai %s: cache hit", role)
-                return _reply_from_json(hit)
+                reply = _reply_from_json(hit)
+                with self._lock:
+                    self.usage.add(role, cached=True)
+                    self.usage.served_by(role, reply.served_model or c.model)
+                return reply
         reply = self._request(role, messages, params)
-        self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
+        with self._lock:
+            self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
+            self.usage.served_by(role, reply.served_model or c.model)
         log.debug("openai %s: %d+%d tokens", role, reply.prompt_tokens, reply.completion_tokens)
         if key is not None:
             self.cache.put(key, _reply_to_json(reply), role=role, model=c.model)
@@ -228,12 +335,16 @@ class ChatClient:
 
         client = self._get_client()
         try:
-            try:
-                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
-            except openai.BadRequestError as e:
-                if not self._drop_optional(params, str(e)):
-                    raise
-                resp = client.chat.completions.create(model=self.config.model, messages=messages, **params)
+            while True:
+                try:
+                    resp = client.chat.completions.create(
+                        model=self.config.model, messages=messages, **params
+                    )
+                    break
+                except openai.BadRequestError as e:
+                    # Each pass drops at least one optional parameter, so this ends.
+                    if not self._drop_optional(role, params, str(e)):
+                        raise
         except openai.APITimeoutError as e:
             raise self._fail(role, "timeout", f"no reply within {self.config.timeout_s:g} s") from e
         except openai.APIConnectionError as e:
@@ -260,28 +371,45 @@ class ChatClient:
                 tuple((a.token, float(a.logprob)) for a in (t.top_logprobs or [t])) for t in lp.content[:4]
             )
         usage = getattr(resp, "usage", None)
+        served = getattr(resp, "model", None)
+        fingerprint = getattr(resp, "system_fingerprint", None)
         return ChatReply(
             text=msg.content or "",
             refusal=getattr(msg, "refusal", None),
+            served_model=served if isinstance(served, str) else "",
+            system_fingerprint=fingerprint if isinstance(fingerprint, str) else None,
             top_logprobs=top,
             prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
             completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
         )
 
-    def _drop_optional(self, params: dict, message: str) -> bool:
-        """After a 400: turn off what the error names (JSON mode, logprobs; both if it names
-        neither). True when something was dropped and the request is worth sending again."""
+    def _drop_optional(self, role: str, params: dict, message: str) -> bool:
+        """After a 400: turn off what the error names, and only that: structured outputs (down to
+        ``json_object``), JSON mode, logprobs. True when something was dropped and the request is
+        worth sending again; a 400 that names none of them (a context overflow, a bad image) is an
+        error of that call and changes nothing."""
         msg = message.lower()
-        names_json, names_lp = ("response_format" in msg or "json" in msg), "logprob" in msg
+        names_format = any(w in msg for w in _FORMAT_WORDS)
+        names_lp = "logprob" in msg
         dropped = False
-        if "response_format" in params and (names_json or not names_lp):
-            del params["response_format"]
-            self._json_ok, dropped = False, True
-            self.fallbacks["json_mode"] += 1
-        if "logprobs" in params and (names_lp or not names_json):
+        fmt = params.get("response_format")
+        if isinstance(fmt, dict) and names_format:
+            if fmt.get("type") == "json_schema":
+                self._schema_ok = False
+                self.note_fallback(role, "json_schema")
+                if self._json_ok:
+                    params["response_format"] = {"type": "json_object"}
+                else:
+                    del params["response_format"]
+            else:
+                del params["response_format"]
+                self._json_ok = False
+                self.note_fallback(role, "json_mode")
+            dropped = True
+        if "logprobs" in params and names_lp:
             del params["logprobs"], params["top_logprobs"]
             self._logprobs_ok, dropped = False, True
-            self.fallbacks["logprobs"] += 1
+            self.note_fallback(role, "logprobs")
         return dropped
 
     def __getstate__(self) -> dict:
@@ -289,7 +417,12 @@ class ChatClient:
         # worker reads the key from its own environment when it first calls the server.
         state = dict(self.__dict__)
         state.update(_client=None, _secret=None)
+        del state["_lock"]
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
 
 # ----------------------------------------------------------------------------- helpers
