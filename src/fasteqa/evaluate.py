@@ -21,7 +21,6 @@ collects. Neither imports the reports: the caller names the functions that draw 
 from __future__ import annotations
 
 import contextlib
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,9 +29,10 @@ from typing import Any
 
 from fasteqa import __version__, rundir
 from fasteqa.config import FastEQAConfig, check_choice
-from fasteqa.errors import ConfigError, ModelResponseError
+from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
+from fasteqa.runner.checks import CircuitOpen, _check_streak, hf_resources, preflight  # noqa: F401
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
 from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, trial_seed
 from fasteqa.runner.rows import error_row
@@ -259,10 +259,6 @@ def run_evaluation(
         return _run_locked(benchmark, out, config, opts, progress, questions, selected, sim, t0)
 
 
-class CircuitOpen(ModelResponseError):
-    """The run was stopped because consecutive episodes failed with the same model error."""
-
-
 def _run_locked(
     benchmark: str,
     out: Path,
@@ -332,103 +328,6 @@ def _run_locked(
     writer = load_target(opts.run_report) if opts.report and opts.run_report else None
     rows, summary = finalize(out, write_report=writer)
     return EvalOutcome(out, rows, summary, len(tasks), len(done), time.perf_counter() - t0)
-
-
-def _check_streak(streak: list[tuple[Any, ...]], row: dict, limit: int) -> None:
-    """The circuit breaker: raise ``CircuitOpen`` once ``limit`` consecutive rows failed with the
-    same model error (role and kind)."""
-    err = row.get("model_error")
-    if not limit or not row.get("error") or not isinstance(err, dict):
-        streak.clear()
-        return
-    sig = (err.get("role"), err.get("kind"), err.get("model"), err.get("server"))
-    if streak and streak[-1] != sig:
-        streak.clear()
-    streak.append(sig)
-    if len(streak) >= limit:
-        raise CircuitOpen(
-            f"stopped after {len(streak)} consecutive episodes failed with the same {err.get('role')} "
-            f"model error: {row['error'][:300]}",
-            role=err.get("role"),
-            model=err.get("model"),
-            server=err.get("server"),
-            kind=err.get("kind"),
-        )
-
-
-def hf_resources(config: Any, opts: EvalOptions) -> tuple[float, str | None]:
-    """(GPUs per Ray task, the line saying how many model copies load) for the roles on the hf
-    backend; (0.0, None) when no role is. Every worker process loads its own copy of each model:
-    ``--workers N`` loads N copies, Ray one per task process (each task asks for 1 GPU on CUDA)."""
-    perception = getattr(config, "perception", None)
-    try:
-        from fasteqa.perception.base import ROLES
-    except ImportError:
-        return 0.0, None
-    roles = [r for r in ROLES if getattr(perception, r, None) == "hf"]
-    settings = getattr(perception, "hf", None)
-    if not roles or settings is None:
-        return 0.0, None
-    from fasteqa.perception.hf import models_for_roles, wants_gpu
-
-    models = ", ".join(models_for_roles(settings, roles)) or "(none named)"
-    gpu = wants_gpu(settings)
-    if opts.executor == "ray":
-        where = "on a GPU each (num_gpus=1)" if gpu else "on CPU"
-        line = f"hf backend ({', '.join(roles)}): every Ray worker process loads its own copy of {models}"
-        return (1.0 if gpu else 0.0), f"{line}, {where}"
-    n = opts.workers
-    where = "on the GPU" if gpu else "on CPU"
-    copies = "1 copy" if n == 1 else f"{n} copies, one per worker"
-    return 0.0, f"hf backend ({', '.join(roles)}): --workers {n} loads {copies} of {models} {where}"
-
-
-def preflight(config: Any) -> None:
-    """Check every model endpoint ``config`` uses before the first episode: the key variable is
-    set (for the OpenAI API) and the server answers a minimal request. Raises
-    ``ModelResponseError`` (one line naming the roles, the model and the server) otherwise."""
-    perception = getattr(config, "perception", None)
-    settings = getattr(perception, "openai", None)
-    try:
-        from fasteqa.perception.base import ROLES
-    except ImportError:
-        return
-    roles = [r for r in ROLES if getattr(perception, r, None) == "openai"]
-    if not roles or settings is None:
-        return
-    endpoints = getattr(settings, "endpoints", None)
-    groups = endpoints(roles) if callable(endpoints) else {None: roles}
-    for group in groups.values():  # each endpoint once (per-role overrides: perception.openai.roles)
-        _preflight_endpoint(settings.for_role(group[0]) if hasattr(settings, "for_role") else settings, group)
-
-
-def _preflight_endpoint(settings: Any, roles: list[str]) -> None:
-    import dataclasses as dc
-
-    from fasteqa.perception.openai_chat import ChatClient
-
-    names = ", ".join(roles)
-    if settings.base_url is None and not os.environ.get(settings.api_key_env):
-        raise ConfigError(
-            f"environment variable {settings.api_key_env} holds no API key (needed by the openai "
-            f"backend for {names})"
-        )
-    quick = dc.replace(
-        settings, timeout_s=min(settings.timeout_s, 15.0), max_retries=min(settings.max_retries, 1)
-    )
-    client = ChatClient(quick)
-    try:
-        client.chat("preflight", [{"role": "user", "content": "Reply with the word OK."}], max_tokens=1)
-    except ModelResponseError as e:
-        raise ModelResponseError(
-            f"pre-flight check failed for the openai backend ({names}): {e}",
-            role=roles[0],
-            model=e.model,
-            server=e.server,
-            kind=e.kind,
-        ) from e
-    except ConfigError as e:
-        raise ConfigError(f"pre-flight check failed for the openai backend ({names}): {e}") from e
 
 
 def _episode_tasks(

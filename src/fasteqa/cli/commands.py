@@ -20,7 +20,7 @@ from typing import Any
 
 from fasteqa import report, rundir
 from fasteqa.cli.logs import run_log
-from fasteqa.cli.options import echo, progress_for, resolve_config, timestamp
+from fasteqa.cli.options import echo, oracle_label, progress_for, resolve_config, timestamp
 from fasteqa.errors import ConfigError
 from fasteqa.types import choice_letter, format_choices
 
@@ -110,15 +110,6 @@ def fallback_warning(fallbacks: Any, out_dir: Path) -> str | None:
         f"warning: {total} model fallbacks ({kinds}); see 'fallbacks' in "
         f"{out_dir / rundir.SUMMARY_JSON} and in the rows of {out_dir / rundir.RESULTS_JSONL}"
     )
-
-
-def oracle_label(oracle_roles: Any) -> str:
-    """How a summary line says whether ground truth served any role."""
-    if oracle_roles is None:
-        return "(oracle roles not recorded)"
-    if not oracle_roles:
-        return "no oracle role"
-    return f"ORACLE RUN: ground truth served {', '.join(oracle_roles)}"
 
 
 def _command_line(args: argparse.Namespace) -> str:

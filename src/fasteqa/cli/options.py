@@ -112,3 +112,12 @@ def progress_for(args: argparse.Namespace, total: int, label: str, **kw: Any):
 
 def timestamp() -> str:
     return time.strftime("%Y%m%d-%H%M%S")
+
+
+def oracle_label(oracle_roles: Any) -> str:
+    """How a summary line says whether ground truth served any role."""
+    if oracle_roles is None:
+        return "(oracle roles not recorded)"
+    if not oracle_roles:
+        return "no oracle role"
+    return f"ORACLE RUN: ground truth served {', '.join(oracle_roles)}"

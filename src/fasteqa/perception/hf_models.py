@@ -12,6 +12,7 @@ imported lazily; see ``fasteqa.perception.hf`` for the roles and the normalisati
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -258,3 +259,42 @@ class Generator:
             int(enc["input_ids"].shape[1]),
             int(len(new)),
         )
+
+
+# Which HFConfig model field each role loads.
+ROLE_MODEL_FIELDS = {
+    "parser": ("llm_model",),
+    "room_classifier": ("vlm_model",),
+    "target_relevance": ("clip_model",),
+    "question_relevance": ("vlm_model",),
+    "room_heatmap": ("heatmap_model", "clip_model"),
+    "reasoner": ("vlm_model",),
+}
+
+
+def models_for_roles(config: Any, roles: Sequence[str]) -> list[str]:
+    """The distinct models a worker loads for ``roles`` on the hf backend (``config``: an
+    ``HFConfig``; the heatmap role loads its own model, else ``clip_model``)."""
+    out: list[str] = []
+    for role in roles:
+        for name in ROLE_MODEL_FIELDS.get(role, ()):
+            model = getattr(config, name, None)
+            if model:
+                if model not in out:
+                    out.append(model)
+                break
+    return out
+
+
+def wants_gpu(config: Any) -> bool:
+    """Whether hf models run on CUDA: ``cuda``/``cuda:N``, or ``auto`` where CUDA is available
+    (torch is imported only to ask that)."""
+    if config.device.startswith("cuda"):
+        return True
+    if config.device != "auto":
+        return False
+    try:
+        import torch
+    except ImportError:
+        return False
+    return bool(torch.cuda.is_available())

@@ -10,21 +10,24 @@ import dataclasses
 import json
 import logging
 import os
-import re
 import threading
 import time
 from collections import Counter
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from fasteqa.config import check_choice, check_positive, check_range
 from fasteqa.errors import BackendNotInstalled, ConfigError, ModelResponseError
-from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Usage
+from fasteqa.perception.base import Usage
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.images import data_url, image_hash, resize_max_side
+from fasteqa.perception.openai_config import (  # noqa: F401  (re-exported)
+    BODY_FAILURES,
+    ENDPOINT_KEYS,
+    ENDPOINT_ROLES,
+    OpenAIConfig,
+)
 from fasteqa.scrub import register_secret, scrub
 
 log = logging.getLogger(__name__)
@@ -33,139 +36,6 @@ log = logging.getLogger(__name__)
 _FORMAT_WORDS = (
     "response_format", "json_schema", "json_object", "json mode", "json_mode", "structured output"
 )
-
-# Roles of the openai backend, and the endpoint settings each may override (``OpenAIConfig.roles``).
-ENDPOINT_ROLES = ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
-ENDPOINT_KEYS = ("base_url", "model", "api_key_env")
-
-# Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
-BODY_FAILURES = ("malformed", "html", "empty")
-
-
-@dataclass(frozen=True)
-class OpenAIConfig:
-    """An OpenAI-compatible chat-completions endpoint and how to call it."""
-
-    model: str = "gpt-4o"
-    """Model name as the server knows it (``gpt-4o``, a vLLM ``--served-model-name``, ...)."""
-    base_url: str | None = None
-    """Server URL ending in ``/v1``; None = the OpenAI API."""
-    api_key_env: str = "OPENAI_API_KEY"
-    """Name of the environment variable holding the API key (the key itself is never stored).
-    When it is unset and ``base_url`` is given, a placeholder key is sent (local servers)."""
-    timeout_s: float = 20.0
-    """Per-request timeout of the client, seconds. With ``max_retries`` it bounds what a dead or
-    hanging server costs: (1 + max_retries) x timeout_s plus the back-off, about a minute per
-    call with the defaults (docs/commands.md)."""
-    max_retries: int = 2
-    """Retries on 408/409/429/5xx, connection errors and timeouts (the client's back-off,
-    honouring Retry-After), and on malformed, HTML or empty bodies."""
-    temperature: float = 0.0
-    """Sampling temperature (0 = greedy, for reproducible runs)."""
-    seed: int | None = 0
-    """Sampling seed sent to the server; None sends none."""
-    max_tokens: int = 512
-    """Completion token limit of the reasoning roles (stop, answer, judge, parser)."""
-    max_image_side_px: int | None = None
-    """Images are downscaled so that their longer side is at most this many pixels; None sends
-    them at the observation's resolution (memory views at ``agent.memory.downsample``)."""
-    max_images_per_request: int | None = None
-    """At most this many images per request (vLLM's ``--limit-mm-per-prompt``); None = no cap.
-    Over the cap, the stop and answer prompts keep the current view and drop memory views lowest
-    score first (of equal scores the later view); the dropped views are counted per role
-    (``fallbacks``: ``images_dropped``)."""
-    image_format: str = "jpeg"
-    """Encoding of the base64 data URLs: ``jpeg`` or ``png``."""
-    image_detail: str = "auto"
-    """OpenAI image ``detail`` hint: ``auto``, ``low`` or ``high`` (other servers ignore it)."""
-    json_mode: bool = True
-    """Ask for ``response_format={"type": "json_object"}`` where a JSON reply is expected."""
-    json_schema: bool = True
-    """Where a role has a JSON schema (parser, room classifier), ask for structured outputs,
-    ``response_format={"type": "json_schema", ...}`` (OpenAI, vLLM, llama.cpp). A 400 that names
-    it falls back to ``json_object`` (when ``json_mode``), a 400 naming that to plain text; each
-    fallback is counted (``json_schema``, ``json_mode``)."""
-    logprobs: bool = True
-    """Ask for logprobs in the p("yes") role."""
-    top_logprobs: int = 10
-    """Alternatives per token requested with logprobs (OpenAI allows at most 20)."""
-    room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
-    """Room types the parser may name as relevant rooms R."""
-    max_concurrency: int = 4
-    """Requests of one agent step this endpoint may have in flight at once (room classification,
-    question relevance, ...: ``perception.concurrent``); 1 sends them one after another."""
-    roles: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    """Per-role endpoint overrides, {role: {base_url, model, api_key_env}}: e.g. the reasoner on a
-    local server and ``{"judge": {"model": "gpt-4o", "base_url": null}}`` on the OpenAI API. A role
-    with overrides gets its own client; every other setting is shared."""
-    judge_prompt_file: str | None = None
-    """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
-    ``{prediction}``); None = the packaged ``judge`` prompt."""
-
-    def __post_init__(self) -> None:
-        if not self.model:
-            raise ConfigError("openai.model must be a non-empty model name")
-        if not self.api_key_env or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", self.api_key_env):
-            raise ConfigError(
-                f"openai.api_key_env must name an environment variable, got {self.api_key_env!r}"
-            )
-        if self.base_url is not None and not re.match(r"^https?://", self.base_url):
-            raise ConfigError(f"openai.base_url must start with http:// or https://, got {self.base_url!r}")
-        check_positive("openai.timeout_s", self.timeout_s)
-        if not isinstance(self.max_retries, int) or self.max_retries < 0:
-            raise ConfigError(f"openai.max_retries must be an int >= 0, got {self.max_retries!r}")
-        check_range("openai.temperature", self.temperature, 0.0, 2.0)
-        check_positive("openai.max_tokens", self.max_tokens)
-        if self.max_image_side_px is not None:
-            check_positive("openai.max_image_side_px", self.max_image_side_px)
-        if self.max_images_per_request is not None and (
-            isinstance(self.max_images_per_request, bool)
-            or not isinstance(self.max_images_per_request, int)
-            or self.max_images_per_request < 1
-        ):
-            raise ConfigError(
-                "openai.max_images_per_request must be an int >= 1 or null, "
-                f"got {self.max_images_per_request!r}"
-            )
-        check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
-        check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
-        check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
-        if isinstance(self.max_concurrency, bool) or not isinstance(self.max_concurrency, int) or (
-            self.max_concurrency < 1
-        ):
-            raise ConfigError(f"openai.max_concurrency must be an int >= 1, got {self.max_concurrency!r}")
-        if not self.room_vocabulary:
-            raise ConfigError("openai.room_vocabulary must not be empty")
-        if not isinstance(self.roles, Mapping):
-            raise ConfigError(f"openai.roles must map roles to endpoint settings, got {self.roles!r}")
-        roles = {}
-        for role, over in self.roles.items():
-            if role not in ENDPOINT_ROLES:
-                raise ConfigError(f"openai.roles: unknown role {role!r}; valid: {', '.join(ENDPOINT_ROLES)}")
-            if not isinstance(over, Mapping) or set(over) - set(ENDPOINT_KEYS):
-                raise ConfigError(
-                    f"openai.roles.{role} must set only {', '.join(ENDPOINT_KEYS)}, got {over!r}"
-                )
-            roles[role] = dict(over)
-        object.__setattr__(self, "roles", roles)
-        for role in roles:
-            self.for_role(role)  # the overridden endpoint is checked like the shared one
-
-    def for_role(self, role: str) -> OpenAIConfig:
-        """The settings ``role`` is served with: these, with the role's endpoint overrides."""
-        over = self.roles.get(role)
-        if not over:
-            return self
-        return dataclasses.replace(self, **over, roles={})
-
-    def endpoints(self, roles: Sequence[str]) -> dict[tuple, list[str]]:
-        """The distinct endpoints (base_url, model, api_key_env) serving ``roles``, with their roles."""
-        out: dict[tuple, list[str]] = {}
-        for role in roles:
-            c = self.for_role(role)
-            out.setdefault((c.base_url, c.model, c.api_key_env), []).append(role)
-        return out
-
 
 @dataclass(frozen=True)
 class ChatReply:
