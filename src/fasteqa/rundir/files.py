@@ -76,24 +76,28 @@ def benchmark_identity(spec: str, questions: Iterable[Any] | None = None) -> tup
     return h.hexdigest(), None
 
 
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and a rename (never a half-written file)."""
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, fsync and a rename (never a
+    half-written file); temporaries of earlier writes killed before their rename are removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Temporaries of earlier writes that were killed before their rename.
     for stale in path.parent.glob(f"{glob_escape(path.name)}.*.tmp"):
         stale.unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(scrub(json.dumps(data, indent=2, sort_keys=False, default=json_default)))
-            f.write("\n")
+            f.write(text)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON to ``path`` atomically (``write_text_atomic``), the API key scrubbed."""
+    write_text_atomic(path, scrub(json.dumps(data, indent=2, sort_keys=False, default=json_default)) + "\n")
 
 
 def glob_escape(name: str) -> str:
@@ -324,17 +328,7 @@ def prepare(
 
 def rewrite_results(path: Path, rows: Iterable[Mapping[str, Any]]) -> None:
     """Replace results.jsonl by ``rows`` (a temporary file and a rename)."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.writelines(dumps_row(r) + "\n" for r in rows)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_text_atomic(path, "".join(dumps_row(r) + "\n" for r in rows))
 
 
 class RunLock:
