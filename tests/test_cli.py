@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -364,6 +365,24 @@ def test_log_level_and_run_log(tmp_path, capsys, monkeypatch):
     text = (tmp_path / "debug" / "run.log").read_text()
     assert "DEBUG fasteqa.progress" not in text and "INFO fasteqa.progress: run [1/1]" in text
     assert logging.getLogger("fasteqa").handlers == handlers  # main() leaves logging as it found it
+
+
+def test_worker_processes_log_where_the_parent_does(tmp_path):
+    """With --workers 2 the workers' debug lines reach stderr and run.log, marked with their pid."""
+    bench = _generate(tmp_path / "b.jsonl", houses=1, per_house=2)
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "fasteqa.cli", "--log-level", "debug", "eval", "--benchmark", str(bench)]
+    cmd += ["--out", str(out), "--workers", "2", "--quiet", *CHEAP]
+    done = subprocess.run(
+        cmd, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    lines = [ln for ln in (out / "run.log").read_text().splitlines() if "fasteqa.runner.worker [worker " in ln]
+    assert len(lines) == 2 and all(" steps, " in ln for ln in lines)  # one per episode
+    worker_pid = re.search(r"\(process (\d+)\)", lines[0]).group(1)
+    assert f"[worker {worker_pid}]" in lines[0]  # logged by the worker process itself
+    assert "debug fasteqa.runner.worker" not in done.stderr  # workers use their own stderr format
+    assert "DEBUG fasteqa.runner.worker [worker " in done.stderr
 
 
 def test_choices_come_from_the_family_functions(capsys):

@@ -13,6 +13,7 @@ through a queue, Ray tasks do not report steps.
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import queue
@@ -25,6 +26,7 @@ from typing import Any, Protocol
 
 from fasteqa.config import check_choice
 from fasteqa.errors import BackendNotInstalled, ConfigError
+from fasteqa.scrub import scrub
 
 EXECUTORS = ("local", "ray")
 
@@ -68,10 +70,49 @@ class SerialExecutor:
 _STEP_QUEUE: Any = None  # set in each pool worker by _init_worker
 
 
-def _init_worker(step_queue: Any, env: dict[str, str]) -> None:
+def parent_logging() -> tuple[int, list[tuple[str, int]]]:
+    """The ``fasteqa`` logger's level and the files its handlers append to (run.log), so that
+    worker processes log where the parent does."""
+    logger = logging.getLogger("fasteqa")
+    files = []
+    for h in logger.handlers:
+        path = getattr(h, "path", None) or getattr(h, "baseFilename", None)
+        if path:
+            files.append((str(path), h.level))
+    return logger.getEffectiveLevel(), files
+
+
+class _ScrubbingFormatter(logging.Formatter):
+    """A formatter whose lines never carry an API key (``fasteqa.scrub``)."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        return scrub(super().format(record))
+
+
+def _configure_worker_logging(level: int, files: list[tuple[str, int]]) -> None:
+    """In a worker: the parent's level, debug and info lines to stderr, every line to run.log."""
+    logger = logging.getLogger("fasteqa")
+    logger.setLevel(level)
+    line = "%(levelname)s %(name)s [worker %(process)d]: %(message)s"
+    if level < logging.WARNING:  # warnings reach stderr on their own (logging's last resort)
+        handler = logging.StreamHandler()
+        handler.setLevel(level)
+        handler.setFormatter(_ScrubbingFormatter(line))
+        logger.addHandler(handler)
+    for path, file_level in files:
+        if os.path.isdir(os.path.dirname(path) or "."):
+            file_handler = logging.FileHandler(path, mode="a", encoding="utf-8")
+            file_handler.setLevel(file_level)
+            file_handler.setFormatter(_ScrubbingFormatter("%(asctime)s " + line))
+            logger.addHandler(file_handler)
+
+
+def _init_worker(step_queue: Any, env: dict[str, str], log_setup: tuple[int, list] | None = None) -> None:
     global _STEP_QUEUE
     _STEP_QUEUE = step_queue
     os.environ.update(env)
+    if log_setup is not None:
+        _configure_worker_logging(*log_setup)
     # Ctrl-C reaches the whole process group: only the parent handles it (it stops the workers,
     # keeps the finished rows and writes the summary), so a worker never dies half-way on its own.
     with contextlib.suppress(ValueError, OSError):
@@ -147,7 +188,8 @@ class LocalPoolExecutor:
         in_flight: dict[Future, Any] = {}
         broken: list[Any] = []
         pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(step_queue, self.env)
+            max_workers=workers, mp_context=ctx, initializer=_init_worker,
+            initargs=(step_queue, self.env, parent_logging()),
         )
         try:
             while pending or in_flight:

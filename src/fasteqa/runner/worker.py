@@ -13,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import logging
+import os
 import time
 import traceback
 import warnings
@@ -25,6 +27,8 @@ from fasteqa.runner.jobs import Components, EpisodeJob
 from fasteqa.runner.rows import build_row, error_row, judge_row
 from fasteqa.runner.simulators import missing_start
 from fasteqa.scrub import register_config, scrub
+
+log = logging.getLogger(__name__)
 
 # ----------------------------------------------------------------------------- worker state
 
@@ -142,6 +146,14 @@ def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | N
             recorder.finish(row, draw=task.episode_report)  # drawing happens here, after the episode
         except Exception as e:  # noqa: BLE001 - a broken report must not lose the result
             row["report_error"] = scrub(f"{type(e).__name__}: {e}")
+    log.debug(
+        "episode %s (process %d): %s steps, %s, %.2f s",
+        task.label,
+        os.getpid(),
+        row.get("steps"),
+        row.get("stop_reason"),
+        row.get("episode_time_s") or 0.0,
+    )
     return row
 
 
