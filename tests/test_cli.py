@@ -377,7 +377,8 @@ def test_worker_processes_log_where_the_parent_does(tmp_path):
         cmd, env={**os.environ, "OPENBLAS_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=300
     )
     assert done.returncode == 0, done.stderr
-    lines = [ln for ln in (out / "run.log").read_text().splitlines() if "fasteqa.runner.worker [worker " in ln]
+    log_lines = (out / "run.log").read_text().splitlines()
+    lines = [ln for ln in log_lines if "fasteqa.runner.worker [worker " in ln]
     assert len(lines) == 2 and all(" steps, " in ln for ln in lines)  # one per episode
     worker_pid = re.search(r"\(process (\d+)\)", lines[0]).group(1)
     assert f"[worker {worker_pid}]" in lines[0]  # logged by the worker process itself
