@@ -32,7 +32,7 @@ from fasteqa.config import FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
-from fasteqa.runner.checks import CircuitOpen, _check_streak, hf_resources, preflight  # noqa: F401
+from fasteqa.runner.checks import check_streak, hf_resources, preflight
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
 from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, trial_seed
 from fasteqa.runner.rows import error_row
@@ -305,7 +305,7 @@ def _run_locked(
                 row.get("error"),
                 detail=f"{row.get('steps')} steps" if not row.get("error") else row["error"][:80],
             )
-            _check_streak(streak, row, opts.max_model_errors)
+            check_streak(streak, row, opts.max_model_errors)
 
         def on_failure(task: EpisodeJob, exc: BaseException) -> None:
             on_result(task, error_row(task, exc))

@@ -91,7 +91,8 @@ def _exit_code(summary: dict[str, Any]) -> int:
 
 def _evaluate(out: Path, **kw: Any):
     """``run_evaluation`` that turns the circuit breaker into one line (its summary is written)."""
-    from fasteqa.evaluate import CircuitOpen, run_evaluation
+    from fasteqa.evaluate import run_evaluation
+    from fasteqa.runner.checks import CircuitOpen
 
     try:
         return run_evaluation(out_dir=out, **kw), None

@@ -14,7 +14,7 @@ class CircuitOpen(ModelResponseError):
     """The run was stopped because consecutive episodes failed with the same model error."""
 
 
-def _check_streak(streak: list[tuple[Any, ...]], row: dict, limit: int) -> None:
+def check_streak(streak: list[tuple[Any, ...]], row: dict, limit: int) -> None:
     """The circuit breaker: raise ``CircuitOpen`` once ``limit`` consecutive rows failed with the
     same model error (role and kind)."""
     err = row.get("model_error")
