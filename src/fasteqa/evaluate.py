@@ -34,7 +34,7 @@ from fasteqa.progress import Progress
 from fasteqa.registry import load_target
 from fasteqa.runner.checks import check_streak, hf_resources, preflight
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
-from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, trial_seed
+from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, episode_keys, select_questions, trial_seed
 from fasteqa.runner.rows import error_row
 from fasteqa.runner.simulators import SimulatorChoice, check_scenes
 from fasteqa.runner.worker import release_cached, run_episode
@@ -139,15 +139,6 @@ class EvalOutcome:
     wall_time_s: float
 
 
-def select_questions(
-    questions: Sequence[Question], limit: int | None, shard: tuple[int, int]
-) -> list[Question]:
-    """``limit`` first, then every n-th question from i (all trials of a question share a shard)."""
-    qs = list(questions)[:limit] if limit else list(questions)
-    i, n = shard
-    return qs[i::n]
-
-
 def run_config(
     benchmark: str,
     config: FastEQAConfig,
@@ -191,6 +182,17 @@ class EvalPlan:
     """Why the output directory's run would be refused (another configuration), else None."""
 
 
+def _load_and_select(
+    benchmark: str, questions: Sequence[Question] | None, opts: EvalOptions
+) -> tuple[Sequence[Question], list[Question]]:
+    """The benchmark's questions (loaded unless given) and the ones this run selects."""
+    if questions is None:
+        from fasteqa.bench import load_benchmark
+
+        questions = load_benchmark(benchmark)
+    return questions, select_questions(questions, opts.limit, opts.shard)
+
+
 def plan_evaluation(
     benchmark: str,
     out_dir: str | Path,
@@ -203,13 +205,9 @@ def plan_evaluation(
     scenes, without writing."""
     opts = options or EvalOptions()
     out = Path(out_dir)
-    if questions is None:
-        from fasteqa.bench import load_benchmark
-
-        questions = load_benchmark(benchmark)
-    selected = select_questions(questions, opts.limit, opts.shard)
+    questions, selected = _load_and_select(benchmark, questions, opts)
     check_scenes(simulator or SimulatorChoice(), selected)
-    wanted = {(q.question_id, t) for t in range(opts.trials) for q in selected}
+    wanted = episode_keys(selected, opts.trials)
     conflict, done = None, set()
     saved = rundir.read_config(out)
     if saved is not None:
@@ -244,13 +242,9 @@ def run_evaluation(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a run directory")
-    if questions is None:
-        from fasteqa.bench import load_benchmark
-
-        questions = load_benchmark(benchmark)
+    questions, selected = _load_and_select(benchmark, questions, opts)
     if not questions:
         raise ConfigError(f"benchmark {benchmark} holds no questions")
-    selected = select_questions(questions, opts.limit, opts.shard)
     if not selected:
         raise ConfigError(f"--shard {opts.shard[0]}/{opts.shard[1]} selects no question of {benchmark}")
     check_scenes(sim, selected)
@@ -276,7 +270,7 @@ def _run_locked(
         force=opts.force,
         must_exist=opts.resume,
         keep_errors=opts.keep_errors,
-        wanted={(q.question_id, t) for t in range(opts.trials) for q in selected},
+        wanted=episode_keys(selected, opts.trials),
     )
     done = {rundir.row_key(r) for r in done_rows}
     tasks = _episode_tasks(out, config, opts, sim, selected, done)

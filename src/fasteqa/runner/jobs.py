@@ -3,7 +3,7 @@ simulator, perception and agent."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,3 +68,17 @@ class EpisodeJob:
 def trial_seed(base_seed: int, trial: int) -> int:
     """The agent seed of trial ``trial`` (trial 0 uses the config's own seed)."""
     return int(base_seed) + int(trial)
+
+
+def select_questions(
+    questions: Sequence[Question], limit: int | None, shard: tuple[int, int]
+) -> list[Question]:
+    """``limit`` first, then every n-th question from i (all trials of a question share a shard)."""
+    qs = list(questions)[:limit] if limit else list(questions)
+    i, n = shard
+    return qs[i::n]
+
+
+def episode_keys(selected: Sequence[Question], trials: int) -> set[tuple[str, int]]:
+    """The (question_id, trial) pairs of the episodes a run of ``selected`` does."""
+    return {(q.question_id, t) for t in range(trials) for q in selected}
