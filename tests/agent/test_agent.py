@@ -69,10 +69,23 @@ def test_never_walks_through_walls_and_respects_budget(sim, small_config, policy
         {"policy": policy, "agent.stop_check_min_score": 1.0, "agent.max_steps": 25}
     )
     q = question_about(sim, "toilet", qid=f"walls-{policy}")
-    result = run(sim, config, q)
+    # Every straight movement the simulator made (a step may slide along an obstacle in several).
+    segments, move_to = [], sim.move_to
+
+    def recording_move_to(*args, **kwargs):
+        start = sim.pose
+        res = move_to(*args, **kwargs)
+        segments.append((start, sim.pose))
+        return res
+
+    sim.move_to = recording_move_to
+    try:
+        result = run(sim, config, q)
+    finally:
+        del sim.move_to
+    assert segments and all(segment_navigable(sim, a, b) for a, b in segments)
     poses = [s.pose for s in result.steps]
     pairs = list(zip(poses, poses[1:], strict=False))
-    assert all(segment_navigable(sim, a, b) for a, b in pairs)
     assert sum(s.step_type != "spin" for s in result.steps) <= result.max_steps
     assert all(a.distance_to(b) <= config.agent.max_step_m + 1e-6 for a, b in pairs)
 
