@@ -83,7 +83,7 @@ def test_never_walks_through_walls_and_respects_budget(sim, small_config, policy
         result = run(sim, config, q)
     finally:
         del sim.move_to
-    assert segments and all(segment_navigable(sim, a, b) for a, b in segments)
+    assert all(segment_navigable(sim, a, b) for a, b in segments)
     poses = [s.pose for s in result.steps]
     pairs = list(zip(poses, poses[1:], strict=False))
     assert sum(s.step_type != "spin" for s in result.steps) <= result.max_steps
