@@ -51,6 +51,11 @@ class MappingConfig:
     init_clearance_m: float = 0.5
     """Radius of the disc around the first agent position that counts as free (the agent's own
     footprint is never seen by its camera)."""
+    walked_clearance_m: float = 0.15
+    """Cells within this of the path the agent has walked count as free whatever the volume says:
+    its body was there. A door the map later closes (projective TSDF values behind a jamb seen at a
+    grazing angle) stays open behind the agent. Keep it at most the agent's body radius; 0: off
+    (the reference)."""
     unsafe_cost: float = 10.0
     """Path cost multiplier of a reachable cell that is not safe (close to an obstacle)."""
     doorway_delta_m: float = 0.6
@@ -127,6 +132,7 @@ class MappingConfig:
         check_positive("mapping.floor_margin_m", self.floor_margin_m)
         check_range("mapping.agent_radius_m", self.agent_radius_m, 0.0, 5.0)
         check_range("mapping.init_clearance_m", self.init_clearance_m, 0.0, 10.0)
+        check_range("mapping.walked_clearance_m", self.walked_clearance_m, 0.0, 1.0)
         check_range("mapping.unsafe_cost", self.unsafe_cost, 1.0, 1e6)
         check_positive("mapping.doorway_delta_m", self.doorway_delta_m)
         if self.doorway_delta_m < self.voxel_size_m:

@@ -7,7 +7,9 @@ A column (cell) of the volume is
   (tsdf > 0) and an observed floor surface lies below (a voxel under ``floor_clearance_m`` with
   tsdf < 0: "ground below").
 Unobserved cells are neither; for planning they count as occupied. *Traversable* is free plus the
-disc of ``init_clearance_m`` around the first agent position; *reachable* is the 8-connected
+cells the agent's body is known to have covered (the disc of ``init_clearance_m`` around the first
+agent position, the path walked since within ``walked_clearance_m``), less the cells where a move
+bumped into something; *reachable* is the 8-connected
 traversable island holding the agent; *safe* is the reachable area eroded by ``agent_radius_m``.
 
 Column maps are refreshed only inside the voxel boxes that integration touched, so the cost of an
@@ -102,7 +104,7 @@ class GridMaps:
         self.shape = volume.shape[:2]
         self.occupied = np.zeros(self.shape, dtype=bool)
         self.free = np.zeros(self.shape, dtype=bool)
-        self.init_disc = np.zeros(self.shape, dtype=bool)
+        self.walked = np.zeros(self.shape, dtype=bool)  # where the agent's body has been
         self.blocked = np.zeros(self.shape, dtype=bool)  # where a move bumped into something
         self.clear = np.zeros(self.shape, dtype=bool)  # traversable eroded by the agent radius
         self.observed_box: tuple[int, int, int, int] | None = None
@@ -118,7 +120,7 @@ class GridMaps:
         """Follow ``TSDFVolume.pad_xy``: grow every map by the same cells (new cells unobserved).
         The erosion next to the old border stays exact: outside was not traversable either."""
         pad = ((before[0], after[0]), (before[1], after[1]))
-        for name in ("occupied", "free", "init_disc", "blocked", "clear"):
+        for name in ("occupied", "free", "walked", "blocked", "clear"):
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=False))
         self.shape = self.occupied.shape
         if self.observed_box is not None:
@@ -127,29 +129,45 @@ class GridMaps:
 
     def set_init_disc(self, cell: tuple[int, int]) -> tuple[int, int, int, int]:
         """Mark the disc of ``init_clearance_m`` around ``cell`` traversable; returns its box."""
-        r = self.config.init_clearance_m / self.config.voxel_size_m
-        off = disc_offsets(r) + np.asarray(cell, dtype=np.int64)
-        ok = (off[:, 0] >= 0) & (off[:, 0] < self.shape[0]) & (off[:, 1] >= 0) & (off[:, 1] < self.shape[1])
-        off = off[ok]
-        self.init_disc[off[:, 0], off[:, 1]] = True
-        ri = int(np.ceil(r))
-        box = grow_box((cell[0], cell[0] + 1, cell[1], cell[1] + 1), ri, self.shape)
+        box = self._stamp(self.walked, np.asarray([cell]), self.config.init_clearance_m / self.config.voxel_size_m)
         self.observed_box = union_box(self.observed_box, box)
         return box
+
+    def set_walked(self, cells: np.ndarray, radius_cells: float) -> tuple[int, int, int, int] | None:
+        """Mark the cells within ``radius_cells`` of the polyline through ``cells`` ((N, 2) float
+        cell coordinates, N >= 1) traversable; returns their box (None when nothing was marked)."""
+        p = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        if len(p) == 0 or radius_cells <= 0:
+            return None
+        pts = [p[:1]]
+        for a, b in zip(p[:-1], p[1:], strict=True):  # points at most half a cell apart
+            n = max(1, int(np.ceil(2.0 * np.hypot(*(b - a)))))
+            pts.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+        centres = np.unique(np.floor(np.vstack(pts)).astype(np.int64), axis=0)
+        box = self._stamp(self.walked, centres, radius_cells)
+        self.observed_box = union_box(self.observed_box, box)
+        return box
+
+    def _stamp(self, mask: np.ndarray, centres: np.ndarray, radius_cells: float) -> tuple[int, int, int, int]:
+        """Set the disc of ``radius_cells`` around each of ``centres`` ((K, 2) int) in ``mask``;
+        returns the box of the discs, clipped to the grid."""
+        off = (disc_offsets(radius_cells)[None, :, :] + centres[:, None, :]).reshape(-1, 2)
+        ok = (off[:, 0] >= 0) & (off[:, 0] < self.shape[0]) & (off[:, 1] >= 0) & (off[:, 1] < self.shape[1])
+        off = off[ok]
+        mask[off[:, 0], off[:, 1]] = True
+        lo, hi = centres.min(axis=0), centres.max(axis=0)
+        return grow_box((int(lo[0]), int(hi[0]) + 1, int(lo[1]), int(hi[1]) + 1),
+                        int(np.ceil(radius_cells)), self.shape)
 
     def set_blocked(self, cell: tuple[int, int], radius_cells: float) -> tuple[int, int, int, int]:
         """Mark the disc of ``radius_cells`` around ``cell`` not traversable (a move bumped into
         an obstacle the map does not show); returns its box, to be refreshed."""
-        off = disc_offsets(radius_cells) + np.asarray(cell, dtype=np.int64)
-        ok = (off[:, 0] >= 0) & (off[:, 0] < self.shape[0]) & (off[:, 1] >= 0) & (off[:, 1] < self.shape[1])
-        off = off[ok]
-        self.blocked[off[:, 0], off[:, 1]] = True
-        return grow_box((cell[0], cell[0] + 1, cell[1], cell[1] + 1), int(np.ceil(radius_cells)), self.shape)
+        return self._stamp(self.blocked, np.asarray([cell], dtype=np.int64), radius_cells)
 
     def traversable(self, box: tuple[int, int, int, int]) -> np.ndarray:
-        """(free or the initial disc) and not blocked, inside ``box``."""
+        """(free or walked) and not blocked, inside ``box``."""
         i0, i1, j0, j1 = box
-        return (self.free[i0:i1, j0:j1] | self.init_disc[i0:i1, j0:j1]) & ~self.blocked[i0:i1, j0:j1]
+        return (self.free[i0:i1, j0:j1] | self.walked[i0:i1, j0:j1]) & ~self.blocked[i0:i1, j0:j1]
 
     def refresh(self, box: tuple[int, int, int, int]) -> None:
         """Recompute column maps inside ``box`` (i0, i1, j0, j1) and the safe erosion around it."""

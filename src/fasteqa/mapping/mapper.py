@@ -59,6 +59,7 @@ class Mapper:
         self._visited: list[tuple[float, float]] = []
         self._visited_r: list[float] = []
         self._trail: list[tuple[float, float]] = []  # agent positions, for the "far from visited" term
+        self._walks: list[np.ndarray] = []  # paths walked since the last update (world metres)
         self._doorways: list[Frontier] | None = None
         self._frontiers: list[Frontier] | None = None
 
@@ -132,6 +133,11 @@ class Mapper:
                              f"y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
         if self._agent_cell is None:
             self._dirty = union_box(self._dirty, self.grid.set_init_disc(cell))
+        for walk in self._walks:
+            r = self.config.walked_clearance_m / self.config.voxel_size_m
+            box = self.grid.set_walked((walk - np.asarray(self.origin)) / self.config.voxel_size_m, r)
+            self._dirty = union_box(self._dirty, box)
+        self._walks.clear()
         if self._dirty is not None:
             self.grid.refresh(self._dirty)
             self._dirty = None
@@ -151,6 +157,13 @@ class Mapper:
         self._doorways = None
         self._frontiers = None
         return self._maps
+
+    def mark_walked(self, points_xy: np.ndarray) -> None:
+        """The agent walked the polyline ``points_xy`` ((N, 2) world metres, straight segments,
+        no collision on the way): the cells within ``walked_clearance_m`` of it become traversable
+        (from the next ``update``)."""
+        if self.config.walked_clearance_m > 0:
+            self._walks.append(np.asarray(points_xy, dtype=np.float64).reshape(-1, 2))
 
     @property
     def maps(self) -> Maps2D:
