@@ -199,16 +199,17 @@ class Episode:
         with self.timer("render"):
             if action.kind == ActionKind.MOVE:
                 cfg = self.config
-                moved, blocked, bump = follow(
-                    self.sim, action.legs_xy, cfg.max_step_m, cfg.slide_on_collision
-                )
+                walk = _TracedMoves(self.sim)
+                moved, blocked, bump = follow(walk, action.legs_xy, cfg.max_step_m, cfg.slide_on_collision)
+                self.mapper.mark_walked(np.array(walk.points))  # its body was there: free space
                 self.path_length_m += moved
                 if bump is not None and cfg.bump_radius_m > 0:
                     self.mapper.mark_blocked(bump, cfg.bump_radius_m)  # paths go round it from now on
                 goal = action.frontier_xy
                 if goal is not None and math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0:
                     self.mapper.mark_visited(goal)  # reached: do not head there again
-                elif goal is not None and blocked and action.drop_on_block_m is not None:
+                elif goal is not None and action.drop_on_block_m is not None and (blocked or bump is not None):
+                    # A straight try that hit something, even after sliding on: not worth again.
                     self.mapper.mark_visited(goal, action.drop_on_block_m)
                 elif goal is not None and blocked:
                     key = (round(goal[0], 1), round(goal[1], 1))
@@ -278,6 +279,23 @@ class Episode:
         if self.observer is not None:
             self.observer.on_end(result)
         return result
+
+
+class _TracedMoves:
+    """A simulator's moves, with where each one ended (``points``, the start first)."""
+
+    def __init__(self, sim: Simulator):
+        self.sim = sim
+        self.points = [(sim.pose.x, sim.pose.y)]
+
+    @property
+    def pose(self):
+        return self.sim.pose
+
+    def move_to(self, x: float, y: float, max_step_m: float):
+        res = self.sim.move_to(x, y, max_step_m=max_step_m)
+        self.points.append((self.sim.pose.x, self.sim.pose.y))
+        return res
 
 
 def follow(
