@@ -46,6 +46,8 @@ REFERENCE = {
     "agent.heatmap_inside_rule": False,
     "agent.stop_query": "local",
     "mapping.integrate_max_depth_m": None,
+    "mapping.truncation_voxels": 5,
+    "mapping.walked_clearance_m": 0.0,
     "mapping.explored_rows_fraction": 0.4,
     "mapping.explored_cols_fraction": 0.5,
     "agent.memory.dedup": False,
@@ -118,6 +120,8 @@ def test_dry_run_shows_every_reference_value(tmp_path, capsys):
         ("agent.memory.dedup", 1),
         ("mapping.doorway_score_units", "cm"),
         ("mapping.integrate_max_depth_m", 0.0),
+        ("mapping.truncation_voxels", 2.5),
+        ("mapping.walked_clearance_m", -0.1),
     ],
 )
 def test_bad_switch_values_name_the_field(key, bad):

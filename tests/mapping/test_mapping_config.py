@@ -29,11 +29,12 @@ def test_bad_values_are_rejected(kwargs, match):
         MappingConfig(**kwargs)
 
 
-def test_defaults_follow_the_reference_code():
+def test_defaults_follow_the_reference_code_where_they_do_not_deviate():
     cfg = MappingConfig()
-    assert (cfg.voxel_size_m, cfg.truncation_voxels, cfg.free_height_m) == (0.1, 5, 0.4)
-    assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples, cfg.truncation_voxels) == (5.0, 3, 5)
-    assert cfg.truncation_m == pytest.approx(0.5)
+    assert (cfg.voxel_size_m, cfg.free_height_m) == (0.1, 0.4)
+    assert (cfg.dbscan_eps_voxels, cfg.dbscan_min_samples) == (5.0, 3)
+    # ours: 3 voxels (the reference's 5 is in agent/reference.py DEVIATIONS)
+    assert cfg.truncation_voxels == 3 and cfg.truncation_m == pytest.approx(0.3)
 
 
 def test_lintel_band_from_json_is_a_tuple():

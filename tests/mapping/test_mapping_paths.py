@@ -62,7 +62,10 @@ def test_walking_the_plan_reaches_the_goal(K):
             break
         x, y, _ = mapper.step_toward(path, max_step_m=1.5)
         pos = (x, y)
-    assert math.dist(pos, (6.0, 2.0)) < 0.2
+    # The walk ended (a plan under 0.2 m long), and plans end on the goal's cell centre: at most
+    # half a cell's diagonal from the goal itself.
+    assert path.length_m < 0.2
+    assert math.dist(pos, (6.0, 2.0)) < 0.2 + 0.05 * math.sqrt(2)
 
 
 def test_astar_on_a_hand_made_grid():

@@ -48,6 +48,8 @@ DEVIATIONS: tuple[Deviation, ...] = (
     # stop query, map, memory
     Deviation("agent.stop_query", "local", "stop-query"),
     Deviation("mapping.integrate_max_depth_m", None, "integrate-depth"),
+    Deviation("mapping.truncation_voxels", 5, "truncation"),
+    Deviation("mapping.walked_clearance_m", 0.0, "walked"),
     Deviation("mapping.explored_rows_fraction", 0.4, "explored-rows"),
     Deviation("mapping.explored_cols_fraction", 0.5, "explored-cols"),
     Deviation("agent.memory.dedup", False, "memory-dedup"),

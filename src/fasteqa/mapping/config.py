@@ -1,8 +1,9 @@
 """Configuration of the mapping and exploration core (TSDF, 2D maps, doorways, frontiers, paths).
 
-Defaults follow the reference research code (Explore-EQA / FAST-EQA): 0.1 m voxels, truncation of
-5 voxels, "explored" from the lower 40 % and middle 50 % of each image within 3.5 m, free space at
-0.4 m above the floor, doorway test ±0.5 m, DBSCAN eps 5 voxels and min_samples 3, steps of 3 m.
+Defaults start from the reference research code (Explore-EQA / FAST-EQA): 0.1 m voxels, free space
+at 0.4 m above the floor, DBSCAN eps 5 voxels and min_samples 3, steps of 3 m. Where ours differ
+(truncation, the "explored" image window, the doorway filters, ...), the field's docstring says so
+and ``fasteqa.agent.reference.DEVIATIONS`` lists the reference value.
 """
 
 from __future__ import annotations
@@ -23,8 +24,11 @@ class MappingConfig:
 
     voxel_size_m: float = 0.1
     """Edge length of a TSDF voxel and of a 2D map cell, metres."""
-    truncation_voxels: int = 5
-    """TSDF truncation distance in voxels (the signed distance is clipped to ±this)."""
+    truncation_voxels: int = 3
+    """TSDF truncation distance in voxels (the signed distance is clipped to ±this). Ours 3; the
+    reference code's 5 (0.5 m) puts negative values up to 0.5 m behind a 0.1 m wall, into the next
+    room, where they make its floor occupied until it is seen from inside: a 1.2 m hallway next to
+    a room the agent stood in can close in the map."""
     integrate_max_depth_m: float | None = 5.0
     """Depth beyond this is ignored when integrating (as are 0, NaN and inf); None: no cap. Ours:
     far depth is noisy on real sensors and a 5 m cap keeps the frustum (and the integration time)
