@@ -208,8 +208,9 @@ class Episode:
                 goal = action.frontier_xy
                 if goal is not None and math.dist((self.sim.pose.x, self.sim.pose.y), goal) < 1.0:
                     self.mapper.mark_visited(goal)  # reached: do not head there again
-                elif goal is not None and action.drop_on_block_m is not None and (blocked or bump is not None):
-                    # A straight try that hit something, even after sliding on: not worth again.
+                elif goal is not None and action.drop_on_block_m is not None and (blocked or bump):
+                    # A straight try that hit something (``bump`` set), even after sliding on: not
+                    # worth repeating.
                     self.mapper.mark_visited(goal, action.drop_on_block_m)
                 elif goal is not None and blocked:
                     key = (round(goal[0], 1), round(goal[1], 1))
