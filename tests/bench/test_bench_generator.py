@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
 from collections import Counter, defaultdict
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from fasteqa.bench import load_benchmark
-from fasteqa.bench.generator import generate_benchmark, write_jsonl
+from fasteqa.bench.generator import generate_benchmark, house_seeds, write_jsonl
 from fasteqa.bench.gt_paths import NavField
 from fasteqa.bench.question_facts import MAX_COUNT, Priors, covers, display, the_in
 from fasteqa.bench.templates_choice import NO_CHOICE, NONE_CHOICE
@@ -260,3 +261,27 @@ def test_nav_field_geodesic_around_a_wall():
     # a tour over two targets is at least each single leg
     other = nav.targets([], [0])
     assert nav.tour_length((1.0, 1.0), targets + other) >= length
+
+
+def test_house_seeds_skip_the_small_houses():
+    from fasteqa.sim.procedural.simulator import build_house
+
+    seeds = house_seeds(6000, 6, min_rooms=8)
+    assert len(seeds) == 6 and seeds == sorted(seeds) and seeds[0] >= 6000
+    assert all(len(build_house(s, None, "primitive").rooms) >= 8 for s in seeds)
+    skipped = [s for s in range(seeds[0], seeds[-1]) if s not in seeds]
+    assert skipped and all(len(build_house(s, None, "primitive").rooms) < 8 for s in skipped)
+    assert house_seeds(6000, 3) == [6000, 6001, 6002]  # no minimum: consecutive seeds
+    with pytest.raises(ConfigError, match="have >= 13 rooms"):
+        house_seeds(6000, 2, min_rooms=13, scan_limit=30)
+
+
+def test_bench_generate_min_rooms_names_the_houses(tmp_path, capsys):
+    from fasteqa.cli import main
+
+    out = tmp_path / "big.jsonl"
+    assert main(["bench", "generate", "--houses", "2", "--seed", "6000", "--min-rooms", "9",
+                 "--per-house", "1", "--out", str(out), "--quiet"]) == 0
+    scenes = {json.loads(line)["scene_id"] for line in out.read_text().splitlines()}
+    assert scenes == {f"procedural:{s}" for s in house_seeds(6000, 2, min_rooms=9)}
+    assert "with >= 9 rooms" in capsys.readouterr().out

@@ -51,6 +51,30 @@ def _default_factory(seed: int) -> Simulator:
     return ProceduralSimulator(seed, assets="primitive")
 
 
+def house_seeds(first: int, houses: int, min_rooms: int = 1, scan_limit: int | None = None) -> list[int]:
+    """The first ``houses`` seeds from ``first`` on whose procedural house (default house
+    configuration) has at least ``min_rooms`` rooms; ConfigError when ``scan_limit`` seeds
+    (default 20 x houses + 100) hold too few."""
+    if houses < 1:
+        raise ConfigError(f"houses must be >= 1, got {houses}")
+    if min_rooms <= 1:
+        return list(range(first, first + houses))
+    from fasteqa.sim.procedural.simulator import build_house
+
+    limit = scan_limit if scan_limit is not None else 20 * houses + 100
+    out = []
+    for seed in range(first, first + limit):
+        if len(build_house(seed, None, "primitive").rooms) >= min_rooms:
+            out.append(seed)
+            if len(out) == houses:
+                return out
+    from fasteqa.sim.procedural.config import HouseConfig
+
+    cfg = HouseConfig()
+    raise ConfigError(f"only {len(out)} of the {limit} houses from seed {first} have >= {min_rooms} "
+                      f"rooms, {houses} asked for (houses have {cfg.min_rooms} to {cfg.max_rooms} rooms)")
+
+
 class _LetterBalancer:
     """Gives each multiple-choice question the letter its layout allows that is least used in its
     category (then overall), so letters are balanced within every category too (a count of 0 is

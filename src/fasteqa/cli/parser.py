@@ -39,7 +39,8 @@ EXAMPLES = {
   fasteqa parse "How many chairs are in the kitchen?" --parser openai --set perception.openai.model=gpt-4o""",
     "bench generate": """examples:
   fasteqa bench generate --houses 50 --seed 0 --out bench.jsonl
-  fasteqa bench generate --houses 2 --seed 100 --per-house 5 --out tiny.jsonl""",
+  fasteqa bench generate --houses 2 --seed 100 --per-house 5 --out tiny.jsonl
+  fasteqa bench generate --houses 30 --seed 13000 --min-rooms 8 --per-house 2 --out big.jsonl""",
     "bench info": """examples:
   fasteqa bench info bench.jsonl
   fasteqa bench info hm-eqa:questions.csv --json""",
@@ -247,6 +248,8 @@ def _add_bench(subs: Any) -> None:
     p.add_argument("--houses", type=int, required=True, help="number of houses")
     p.add_argument("--seed", type=int, required=True, help="seed of the first house (then S+1, S+2, ...)")
     p.add_argument("--per-house", type=int, default=10, help="questions per house (default: 10)")
+    p.add_argument("--min-rooms", type=int, default=1, metavar="N",
+                   help="skip the seeds whose house has fewer than N rooms (default: 1, none skipped)")
     p.add_argument("--out", required=True, metavar="FILE.jsonl", help="output file")
     _common(p)
     p = _sub(bsubs, "info", "size, categories and scenes of a benchmark", "bench info")

@@ -77,17 +77,17 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _bench_generate(args: argparse.Namespace) -> int:
-    from fasteqa.bench.generator import generate_benchmark, write_jsonl
+    from fasteqa.bench.generator import generate_benchmark, house_seeds, write_jsonl
 
     if args.houses < 1:
         raise ConfigError(f"--houses must be >= 1, got {args.houses}")
-    seeds = list(range(args.seed, args.seed + args.houses))
     check_output_file(Path(args.out))
+    seeds = house_seeds(args.seed, args.houses, args.min_rooms)
+    which = f"houses {seeds[0]}..{seeds[-1]}"
+    if args.min_rooms > 1:
+        which += f" with >= {args.min_rooms} rooms ({len(seeds)} of {seeds[-1] - seeds[0] + 1})"
     if args.dry_run:
-        echo(
-            f"would generate up to {args.per_house} questions in each of houses {seeds[0]}..{seeds[-1]} "
-            f"into {args.out}"
-        )
+        echo(f"would generate up to {args.per_house} questions in each of {which} into {args.out}")
         return 0
     prog = progress_for(args, len(seeds), "bench generate", unit="houses", show_success=False)
     rows = generate_benchmark(
@@ -99,7 +99,7 @@ def _bench_generate(args: argparse.Namespace) -> int:
     prog.close()
     path = write_jsonl(rows, args.out)
     cats = Counter(r["category"] for r in rows)
-    echo(f"{len(rows)} questions from {len(seeds)} houses -> {path}")
+    echo(f"{len(rows)} questions from {len(seeds)} {which} -> {path}")
     echo("categories: " + ", ".join(f"{c} {n}" for c, n in cats.most_common()))
     return 0
 
