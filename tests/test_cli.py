@@ -281,6 +281,9 @@ def test_demo_small(tmp_path, capsys):
     assert len({r["category"] for r in rows}) == 2  # different categories
     # Its open answer is scored by the lexical judge: a "lexical match", never called LLM-Match.
     assert any(r["choices"] is None and r["judge"]["kind"] == "lexical" for r in rows)
+    # The demo's state question: the living room is reached and the TV seen before the budget ends.
+    tv = next(r for r in rows if r["question"] == "Was the TV in the living room left on or off?")
+    assert tv["prediction"] == tv["answer"] == "off" and tv["first_evidence_step"] is not None
     assert "lexical match" in text and "LLM-Match" not in text
     assert "LLM-Match" not in (out / "report.html").read_text()
     # The demo runs on the semantic backend: an oracle run, said in every place a number is reported.
@@ -410,8 +413,8 @@ def test_choices_come_from_the_family_functions(capsys):
     text = " ".join(capsys.readouterr().out.split())  # independent of where the help wraps
     assert "{" + ",".join(POLICIES.names()) + "}" in text
     names = compact_names(PRESETS.names())
-    assert names.endswith("k1..k6, lam0.5, lam0.6, reference, dev-* (27)")
-    assert "reference, dev-* (27) (default:" in text
+    assert names.endswith("k1..k6, lam0.5, lam0.6, reference, dev-* (30)")
+    assert "reference, dev-* (30) (default:" in text
 
 
 def test_python_dash_m_fasteqa_is_the_command():

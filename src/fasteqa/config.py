@@ -31,6 +31,12 @@ def check_range(name: str, value: float, lo: float, hi: float) -> None:
         raise ConfigError(f"{name} must be in [{lo}, {hi}], got {value!r}")
 
 
+def check_bool(name: str, value: object) -> None:
+    """Raise ConfigError unless value is true or false."""
+    if not isinstance(value, bool):
+        raise ConfigError(f"{name} must be true or false, got {value!r}")
+
+
 def check_choice(name: str, value: str, choices: tuple[str, ...] | list[str]) -> None:
     """Raise ConfigError naming the valid choices unless value is one of them."""
     if value not in choices:

@@ -2,6 +2,7 @@
 
 import math
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -37,6 +38,7 @@ REFERENCE = {
     "mapping.min_doorway_cluster_cells": 1,
     "agent.doorway_leads_somewhere": False,
     "agent.room_prior_weight": 0.0,
+    "agent.doorway_distance_weight": 0.0,
     "agent.frontier_fallback": "weighted",
     "agent.heatmap_threshold": 0.75,
     "agent.heatmap_normalize": True,
@@ -44,10 +46,12 @@ REFERENCE = {
     "agent.heatmap_min_area_px": 500,
     "agent.heatmap_depth": "centroid",
     "agent.heatmap_inside_rule": False,
+    "agent.look_min_gain_m2": 0.0,
     "agent.stop_query": "local",
     "mapping.integrate_max_depth_m": None,
     "mapping.truncation_voxels": 5,
     "mapping.walked_clearance_m": 0.0,
+    "mapping.frontier_unknown": False,
     "mapping.explored_rows_fraction": 0.4,
     "mapping.explored_cols_fraction": 0.5,
     "agent.memory.dedup": False,
@@ -122,6 +126,8 @@ def test_dry_run_shows_every_reference_value(tmp_path, capsys):
         ("mapping.integrate_max_depth_m", 0.0),
         ("mapping.truncation_voxels", 2.5),
         ("mapping.walked_clearance_m", -0.1),
+        ("mapping.frontier_unknown", "yes"),
+        ("agent.look_min_gain_m2", -1.0),
     ],
 )
 def test_bad_switch_values_name_the_field(key, bad):
@@ -168,6 +174,27 @@ def test_commitment_keeps_the_chosen_doorway_until_it_is_visited(commit):
     strategy.chosen(move_to(nxt.center_xy))
     mapper.visited.append((5.0, 0.0))  # reached: the commitment ends
     assert next(iter(strategy.candidates(mapper))).center_xy == (0.0, 5.0)
+
+
+@pytest.mark.parametrize(("weight", "first"), [(0.0, (9.0, 0.0)), (0.5, (1.0, 0.0))])
+def test_doorway_distance_weight_takes_the_nearer_of_two_openings_alike(weight, first):
+    # The far opening scores 0.3 more (the reference score rewards distance from visited places).
+    mapper = FakeMapper([door((9.0, 0.0), 2.3), door((1.0, 0.0), 2.0)])
+    strategy = DoorwayFrontiers(leads_somewhere=False, distance_weight=weight)
+    strategy.here = (0.0, 0.0)
+    assert next(iter(strategy.candidates(mapper))).center_xy == first
+    # A large enough score difference still wins over the distance.
+    mapper.doors = [door((9.0, 0.0), 3.0), door((1.0, 0.0), 2.0)]
+    assert next(iter(strategy.candidates(mapper))).center_xy == (9.0, 0.0)
+
+
+def test_the_policy_tells_the_doorway_strategy_where_the_agent_is(small_config):
+    policy = build_policy(small_config, build_perception(small_config.perception))
+    assert policy.strategy.distance_weight == small_config.agent.doorway_distance_weight == 0.5
+    mapper = FakeMapper([])
+    ctx = SimpleNamespace(pose=SimpleNamespace(x=2.0, y=3.0), mapper=mapper)
+    policy._global(ctx)
+    assert policy.strategy.here == (2.0, 3.0)
 
 
 # ----------------------------------------------------------------------------- frontier fallback

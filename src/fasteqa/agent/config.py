@@ -6,13 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
-from fasteqa.config import ConfigError, check_choice, check_positive, check_range
-
-
-def check_bool(name: str, value: object) -> None:
-    """Raise ConfigError unless value is true or false."""
-    if not isinstance(value, bool):
-        raise ConfigError(f"{name} must be true or false, got {value!r}")
+from fasteqa.config import ConfigError, check_bool, check_choice, check_positive, check_range
 
 BUDGET_AREAS = ("bbox", "navigable")
 """The values of ``AgentConfig.budget_area``."""
@@ -124,8 +118,18 @@ class AgentConfig:
     """Turn of each in-room look-around."""
     local_max_turns: int = 3
     """In-room turns before the room is marked explored."""
+    look_min_gain_m2: float = 0.5
+    """In-room look-around: each turn faces the heading whose view would see the most floor not
+    yet explored (in line of sight, within ``mapping.explored_max_depth_m``), and the turns end
+    early once no heading would see this much (m²). Ours; 0: fixed turns of ``local_turn_deg``
+    whatever was seen already (the reference)."""
     local_revisit_m: float = 2.0
     """A room approached or spun in within this distance is not approached again."""
+    doorway_distance_weight: float = 0.5
+    """Doorway order: the score loses this x (distance from the agent / the farthest opening's),
+    so that of two openings alike the nearer is taken first (the frontier score's distance term).
+    Ours; 0: the reference score alone, which rewards distance from the places visited and has no
+    travel cost."""
     room_prior_weight: float = 2.0
     """Doorway score bonus toward relevant rooms seen from outside: + this / (1 + distance in
     metres from the opening to the nearest such sighting). 0 ranks openings by the reference
@@ -206,7 +210,9 @@ class AgentConfig:
         if not isinstance(self.local_max_turns, int) or self.local_max_turns < 0:
             raise ConfigError(f"agent.local_max_turns must be an integer >= 0, got {self.local_max_turns!r}")
         check_range("agent.local_revisit_m", self.local_revisit_m, 0.0, 100.0)
+        check_range("agent.look_min_gain_m2", self.look_min_gain_m2, 0.0, 1e6)
         check_range("agent.room_prior_weight", self.room_prior_weight, 0.0, 100.0)
+        check_range("agent.doorway_distance_weight", self.doorway_distance_weight, 0.0, 100.0)
         check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
         check_range("agent.bump_radius_m", self.bump_radius_m, 0.0, 10.0)
         if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:

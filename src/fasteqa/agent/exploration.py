@@ -136,17 +136,26 @@ class DoorwayFrontiers:
         commit: bool = False,
         leads_somewhere: bool = True,
         fallback: FrontierStrategy | None = None,
+        distance_weight: float = 0.0,
     ):
         self.prefer_weight = prefer_weight
         self.prefer: list[tuple[float, float]] = []
         self.commit, self.filter_leads, self.fallback = commit, leads_somewhere, fallback
         self.committed: tuple[float, float] | None = None
+        self.distance_weight = distance_weight
+        self.here: tuple[float, float] | None = None  # the agent, set by the policy each step
 
     def _bonus(self, f: Frontier) -> float:
         if not self.prefer or self.prefer_weight <= 0:
             return 0.0
         d = min(math.dist(f.center_xy, p) for p in self.prefer)
         return self.prefer_weight / (1.0 + d)
+
+    def _cost(self, f: Frontier, farthest_m: float) -> float:
+        """distance_weight x the opening's distance from the agent over the farthest one's."""
+        if self.distance_weight <= 0 or self.here is None:
+            return 0.0
+        return self.distance_weight * math.dist(f.center_xy, self.here) / max(farthest_m, 1e-6)
 
     def chosen(self, action: Action) -> None:
         """Note the goal of the global step just taken (the committed doorway, the fallback's
@@ -164,8 +173,10 @@ class DoorwayFrontiers:
                 yield Frontier(goal, "doorway", 1, math.inf, np.empty((0, 2), np.int64))
         # Lazily: the frontiers are only computed when no doorway can be walked to.
         doors = [f for f in mapper.doorways() if not self.filter_leads or leads_somewhere(mapper, f)]
-        if self.prefer and self.prefer_weight > 0:
-            doors.sort(key=lambda f: -(f.score + self._bonus(f)))
+        near = self.distance_weight > 0 and self.here is not None and len(doors) > 1
+        if (self.prefer and self.prefer_weight > 0) or near:
+            far = max((math.dist(f.center_xy, self.here) for f in doors), default=1.0) if near else 1.0
+            doors.sort(key=lambda f: -(f.score + self._bonus(f) - self._cost(f, far)))
         yield from doors
         yield from (mapper.frontiers() if self.fallback is None else self.fallback.candidates(mapper))
 

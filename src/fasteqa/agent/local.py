@@ -10,6 +10,7 @@ from scipy import ndimage
 
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.exploration import Action, StepContext, move_along
+from fasteqa.mapping.views import best_turn
 from fasteqa.perception.base import RoomHeatmap
 from fasteqa.records import ActionKind, StepType
 from fasteqa.types import Observation
@@ -97,9 +98,12 @@ class LocalRelevance:
     _approaches: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _spins: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
     _sightings: list[tuple[str, tuple[float, float]]] = field(default_factory=list)
+    ask_stop_next: bool = False
+    """Set when a look-around ends without its turn: the next action asks the stop decider, as
+    the turn would have (the policy clears it)."""
 
     def reset(self) -> None:
-        self._turns_left, self._inside = 0, None
+        self._turns_left, self._inside, self.ask_stop_next = 0, None, False
         for lst in (self._pending, self._approaches, self._spins, self._sightings):
             lst.clear()
 
@@ -145,28 +149,42 @@ class LocalRelevance:
         del self._pending[:-12]  # only recent sightings matter
         del self._sightings[:-32]
 
-    def _turn(self, note: str) -> Action:
+    def _turn(self, note: str, turn_rad: float) -> Action:
         """One in-room look-around turn; the stop decider is asked before it."""
-        return Action(
-            ActionKind.TURN,
-            StepType.LOCAL_SPIN,
-            turn_rad=math.radians(self.config.local_turn_deg),
-            ask_stop=True,
-            note=note,
-        )
+        return Action(ActionKind.TURN, StepType.LOCAL_SPIN, turn_rad=turn_rad, ask_stop=True, note=note)
+
+    def _look_turn(self, ctx: StepContext) -> float | None:
+        """The next look-around turn: fixed ``local_turn_deg`` turns, or (``look_min_gain_m2`` >
+        0) the turn toward the heading that would see the most unexplored floor, None when no
+        heading would see that much."""
+        cfg = self.config
+        if cfg.look_min_gain_m2 <= 0:
+            return math.radians(cfg.local_turn_deg)
+        fx, width = float(ctx.obs.K[0, 0]), ctx.obs.depth.shape[1]
+        hfov = 2.0 * math.atan(width / (2.0 * fx))
+        turn, gain = best_turn(ctx.mapper.maps, (ctx.pose.x, ctx.pose.y), ctx.pose.yaw_rad, hfov,
+                               ctx.mapper.config.explored_max_depth_m)
+        return turn if gain >= cfg.look_min_gain_m2 else None
 
     def decide(self, ctx: StepContext) -> Action | None:
         cfg = self.config
         here = (ctx.pose.x, ctx.pose.y)
         if self._turns_left > 0:
-            self._turns_left -= 1
-            return self._turn(f"looking around, {self._turns_left} turns left")
+            turn = self._look_turn(ctx)
+            if turn is not None:
+                self._turns_left -= 1
+                return self._turn(f"looking around, {self._turns_left} turns left", turn)
+            self._turns_left = 0  # nothing unseen in view from here: the room is looked at
+            self.ask_stop_next = True  # the stop decider still sees this view, as after a turn
         if self._inside is not None and not self._spun_near(self._inside, here):
             self._spins.append((self._inside, here))
             self._pending = [(r, g) for r, g in self._pending if r != self._inside]
-            self._turns_left = max(cfg.local_max_turns - 1, 0)
-            # The stop decider sees the current view first, then the agent turns.
-            return self._turn(f"inside the {self._inside}")
+            turn = self._look_turn(ctx)
+            if turn is not None:
+                self._turns_left = max(cfg.local_max_turns - 1, 0)
+                # The stop decider sees the current view first, then the agent turns.
+                return self._turn(f"inside the {self._inside}", turn)
+            self.ask_stop_next = True  # seen all round already: no turn, but the stop question
         while self._pending:
             room, goal = self._pending.pop()
             if self._spun_near(room, goal) or math.dist(here, goal) < 1.0:

@@ -106,6 +106,9 @@ class FastEQAPolicy:
 
     def decide(self, ctx: StepContext) -> Action:
         action = self._decide(ctx)
+        if getattr(self.local, "ask_stop_next", False):  # a look-around that ended without a turn
+            self.local.ask_stop_next = False
+            action = replace(action, ask_stop=True)
         # stop_query "local": the step right after an in-room look-around asks to stop too.
         spin = action.step_type == StepType.LOCAL_SPIN
         if self.config.stop_query == "local" and self._after_local and not spin:
@@ -117,6 +120,8 @@ class FastEQAPolicy:
         fallback = getattr(self.strategy, "fallback", None)
         if fallback is not None:
             fallback.here = (ctx.pose.x, ctx.pose.y)
+        if hasattr(self.strategy, "here"):
+            self.strategy.here = (ctx.pose.x, ctx.pose.y)
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
         if hasattr(self.strategy, "chosen"):
             self.strategy.chosen(action)
@@ -236,7 +241,8 @@ def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPoli
         if a.frontier_fallback == "weighted":  # Explore-EQA's sampler, no value map (the reference)
             fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa)
         strategy = DoorwayFrontiers(
-            a.room_prior_weight, a.doorway_commit, a.doorway_leads_somewhere, fallback
+            a.room_prior_weight, a.doorway_commit, a.doorway_leads_somewhere, fallback,
+            a.doorway_distance_weight,
         )
     local = LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
     return FastEQAPolicy(strategy, local, a)

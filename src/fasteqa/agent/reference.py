@@ -36,6 +36,7 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation("mapping.min_doorway_cluster_cells", 1, "doorway-min-cells"),
     Deviation("agent.doorway_leads_somewhere", False, "leads-somewhere"),
     Deviation("agent.room_prior_weight", 0.0, "room-prior"),
+    Deviation("agent.doorway_distance_weight", 0.0, "doorway-distance"),
     # frontier fallback
     Deviation("agent.frontier_fallback", "weighted", "frontier-fallback"),
     # room-entry heatmap
@@ -45,11 +46,13 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation("agent.heatmap_min_area_px", 500, "heatmap-min-area"),
     Deviation("agent.heatmap_depth", "centroid", "heatmap-depth"),
     Deviation("agent.heatmap_inside_rule", False, "inside-rule"),
+    Deviation("agent.look_min_gain_m2", 0.0, "look-gain"),
     # stop query, map, memory
     Deviation("agent.stop_query", "local", "stop-query"),
     Deviation("mapping.integrate_max_depth_m", None, "integrate-depth"),
     Deviation("mapping.truncation_voxels", 5, "truncation"),
     Deviation("mapping.walked_clearance_m", 0.0, "walked"),
+    Deviation("mapping.frontier_unknown", False, "frontier-unknown"),
     Deviation("mapping.explored_rows_fraction", 0.4, "explored-rows"),
     Deviation("mapping.explored_cols_fraction", 0.5, "explored-cols"),
     Deviation("agent.memory.dedup", False, "memory-dedup"),

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fasteqa.config import check_choice, check_positive, check_range
+from fasteqa.config import check_bool, check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
 
 DOORWAY_SCORE_UNITS = ("m", "voxels")
@@ -90,6 +90,12 @@ class MappingConfig:
     the reference code keeps every DBSCAN cluster (1; min_samples 3 already drops lone cells)."""
     min_frontier_cluster_cells: int = 5
     """Frontier clusters with fewer cells are dropped."""
+    frontier_unknown: bool = True
+    """Cells flagged explored but never seen free or occupied (floor beyond an opening seen at a
+    slant, where the "explored" rule marks the column from voxels near the camera ray) count as
+    unexplored for frontiers, so the reachable floor next to them is a frontier. Ours; the
+    reference's frontiers border unexplored cells only (False): an opening whose far side is
+    flagged explored but unknown offers no goal."""
     unexplored_weight: float = 1.0
     """Weight of (1 - explored fraction of the 7x7 patch) in the doorway score. The reference
     code's HM-EQA configuration uses 3 (``planner.unexp_w``); the paper gives no value."""
@@ -168,6 +174,7 @@ class MappingConfig:
                 raise ConfigError(f"mapping.{name} must be an integer >= 1, got {value!r}")
         for name in ("unexplored_weight", "span_weight", "frontier_distance_weight"):
             check_range(f"mapping.{name}", getattr(self, name), 0.0, 1e6)
+        check_bool("mapping.frontier_unknown", self.frontier_unknown)
         check_positive("mapping.visited_radius_m", self.visited_radius_m)
         check_positive("mapping.snap_radius_m", self.snap_radius_m)
         check_positive("mapping.map_height_m", self.map_height_m)

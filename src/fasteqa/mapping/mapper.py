@@ -133,9 +133,9 @@ class Mapper:
                              f"y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
         if self._agent_cell is None:
             self._dirty = union_box(self._dirty, self.grid.set_init_disc(cell))
-        for walk in self._walks:
+        for points in self._walks:
             r = self.config.walked_clearance_m / self.config.voxel_size_m
-            box = self.grid.set_walked((walk - np.asarray(self.origin)) / self.config.voxel_size_m, r)
+            box = self.grid.set_walked((points - np.asarray(self.origin)) / self.config.voxel_size_m, r)
             self._dirty = union_box(self._dirty, box)
         self._walks.clear()
         if self._dirty is not None:
@@ -324,7 +324,10 @@ class Mapper:
         if win is None:
             return []
         i0, i1, j0, j1 = win
-        mask = frontier_cells(m.reachable[i0:i1, j0:j1], m.explored[i0:i1, j0:j1])
+        explored = m.explored[i0:i1, j0:j1]
+        if cfg.frontier_unknown:  # explored but neither free nor occupied: not seen after all
+            explored = explored & (m.free[i0:i1, j0:j1] | m.occupied[i0:i1, j0:j1])
+        mask = frontier_cells(m.reachable[i0:i1, j0:j1], explored)
         clusters = [c + np.array([i0, j0]) for c in frontier_clusters(mask)]
         clusters = [part for c in clusters if len(c) >= cfg.min_frontier_cluster_cells
                     for part in split_cluster(c, self._agent_cell, cfg.frontier_max_cluster_cells)]
