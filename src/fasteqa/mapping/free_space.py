@@ -86,6 +86,13 @@ def grow_box(box: Box, margin: int, shape: tuple[int, int]) -> Box:
     return max(0, i0 - margin), min(shape[0], i1 + margin), max(0, j0 - margin), min(shape[1], j1 + margin)
 
 
+def shift_box(box: Box | None, by: tuple[int, int]) -> Box | None:
+    """``box`` moved by ``by`` cells (the cells padded in before it); None stays None."""
+    if box is None:
+        return None
+    return box[0] + by[0], box[1] + by[0], box[2] + by[1], box[3] + by[1]
+
+
 def union_box(a: tuple[int, int, int, int] | None, b: tuple[int, int, int, int] | None):
     """Smallest box holding both (None is empty)."""
     if a is None:
@@ -123,9 +130,7 @@ class GridMaps:
         for name in ("occupied", "free", "walked", "blocked", "clear"):
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=False))
         self.shape = self.occupied.shape
-        if self.observed_box is not None:
-            i0, i1, j0, j1 = self.observed_box
-            self.observed_box = (i0 + before[0], i1 + before[0], j0 + before[1], j1 + before[1])
+        self.observed_box = shift_box(self.observed_box, before)
 
     def set_init_disc(self, cell: tuple[int, int]) -> tuple[int, int, int, int]:
         """Mark the disc of ``init_clearance_m`` around ``cell`` traversable; returns its box."""

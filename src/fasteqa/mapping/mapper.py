@@ -19,16 +19,11 @@ import math
 import numpy as np
 
 from fasteqa.errors import SceneError
+from fasteqa.mapping.candidate_masks import CandidateMasks, doorway_cells
 from fasteqa.mapping.clusters import nearest_to_mean, solid_fraction
 from fasteqa.mapping.config import MappingConfig
-from fasteqa.mapping.doorways import (
-    doorway_score,
-    grid_dbscan,
-    group_labels,
-    oriented_candidates,
-    patch_fraction,
-)
-from fasteqa.mapping.free_space import GridMaps, grow_box, nearest_true, union_box
+from fasteqa.mapping.doorways import doorway_score, grid_dbscan, group_labels, patch_fraction
+from fasteqa.mapping.free_space import GridMaps, grow_box, nearest_true, shift_box, union_box
 from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters, frontier_score, split_cluster
 from fasteqa.mapping.maps import Frontier, Maps2D, PlannedPath
 from fasteqa.mapping.paths import astar, simplify, walk
@@ -62,6 +57,7 @@ class Mapper:
         self._walks: list[np.ndarray] = []  # paths walked since the last update (world metres)
         self._doorways: list[Frontier] | None = None
         self._frontiers: list[Frontier] | None = None
+        self._candidates = CandidateMasks(self.grid.shape, *doorway_cells(self.config))
 
     @classmethod
     def around(cls, xy: tuple[float, float], floor_z: float, config: MappingConfig | None = None) -> Mapper:
@@ -88,10 +84,9 @@ class Mapper:
                  else 0 for a in (0, 1)]
         vol.pad_xy((before[0], before[1]), (after[0], after[1]))
         self.grid.pad((before[0], before[1]), (after[0], after[1]))
+        self._candidates.pad((before[0], before[1]), (after[0], after[1]))
         self.origin = (float(vol.origin[0]), float(vol.origin[1]))
-        if self._dirty is not None:
-            i0, i1, j0, j1 = self._dirty
-            self._dirty = (i0 + before[0], i1 + before[0], j0 + before[1], j1 + before[1])
+        self._dirty = shift_box(self._dirty, before)
         if self._agent_cell is not None:
             self._agent_cell = (self._agent_cell[0] + before[0], self._agent_cell[1] + before[1])
         self._maps, self._doorways, self._frontiers = None, None, None
@@ -140,6 +135,7 @@ class Mapper:
         self._walks.clear()
         if self._dirty is not None:
             self.grid.refresh(self._dirty)
+            self._candidates.mark_changed(self._dirty)
             self._dirty = None
         self._agent_cell = cell
         if not self._trail or math.dist(self._trail[-1], agent_xy) >= self.config.visited_radius_m / 2:
@@ -243,23 +239,19 @@ class Mapper:
         return list(self._doorways)
 
     def _compute_doorways(self) -> list[Frontier]:
-        cfg, m = self.config, self.maps
-        delta = int(round(cfg.doorway_delta_m / cfg.voxel_size_m))
-        win = self._window(delta + 1)
+        cfg, m, masks = self.config, self.maps, self._candidates
+        win = self._window(masks.delta + 1)
         if win is None:
             return []
         i0, i1, j0, j1 = win
-        depth_m = cfg.doorway_max_depth_m
-        depth = None if depth_m is None else int(round(depth_m / cfg.voxel_size_m))
-        min_width = max(1, int(round(cfg.doorway_min_width_m / cfg.voxel_size_m)))
         reach = m.reachable[i0:i1, j0:j1]
         groups = []
-        occ, free = m.occupied[i0:i1, j0:j1], m.free[i0:i1, j0:j1]
-        gaps = oriented_candidates(occ, free, delta, depth, min_width)
+        masks.update(m.occupied, m.free, self.grid.observed_box)  # updated where the maps changed
+        gaps = masks.gap_x[i0:i1, j0:j1], masks.gap_y[i0:i1, j0:j1]
         # Gaps bounded along x and along y are clustered apart (with the depth filter): a door in
         # a corridor's side wall and the corridor itself touch but are different openings.
         # Without it, all candidates are clustered together, as the reference code does.
-        for cand in gaps if depth is not None else [gaps[0] | gaps[1]]:
+        for cand in gaps if masks.depth is not None else [gaps[0] | gaps[1]]:
             cells = np.argwhere(cand & reach)
             labels = grid_dbscan(cells, cfg.dbscan_eps_voxels, cfg.dbscan_min_samples)
             groups += [cells[g] for g in group_labels(labels) if len(g) >= cfg.min_doorway_cluster_cells]
@@ -275,7 +267,7 @@ class Mapper:
             xy = self.to_world(centre)
             # A cell can be a gap along both axes: keep one cluster per opening. (The lintel test,
             # the dearest, comes last; the order of these filters does not change the result.)
-            duplicate = depth is not None and any(
+            duplicate = masks.depth is not None and any(
                 math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out)
             if duplicate or self.is_visited(xy) or not self._has_lintel(c):
                 continue
