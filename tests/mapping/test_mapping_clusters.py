@@ -1,11 +1,19 @@
-"""Compiled per-cluster measurements against their NumPy formulations, on random clusters."""
+"""Compiled per-cluster measurements against their NumPy formulations, and the batch kernels and the
+size-ordered grouping against one cluster at a time, on random clusters."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from fasteqa.mapping.clusters import nearest_to_mean, solid_fraction
+from fasteqa.mapping.clusters import (
+    cluster_centres,
+    concatenated,
+    nearest_to_mean,
+    solid_fraction,
+    solid_fractions,
+)
+from fasteqa.mapping.doorways import group_labels, sized_groups
 
 
 def nearest_to_mean_np(cells: np.ndarray, mask: np.ndarray | None) -> int:
@@ -52,3 +60,50 @@ def test_solid_fraction_matches_numpy(seed):
     k0 = int(rng.integers(0, 6))
     k1 = k0 + int(rng.integers(1, 6))
     assert solid_fraction(weight, tsdf, cells, k0, k1) == solid_fraction_np(weight, tsdf, cells, k0, k1)
+
+
+def _random_clusters(rng: np.random.Generator, shape: tuple[int, int]) -> list[np.ndarray]:
+    out = []
+    for _ in range(int(rng.integers(1, 12))):
+        n = int(rng.integers(1, 60))
+        c = np.unique(rng.integers(0, min(shape), size=(n, 2)), axis=0)
+        rng.shuffle(c)
+        out.append(c.astype(np.int64))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_batch_kernels_match_one_cluster_at_a_time(seed):
+    rng = np.random.default_rng(seed)
+    shape = (50, 50)
+    clusters = _random_clusters(rng, shape)
+    cells, starts = concatenated(clusters)
+    safe = rng.random(shape) < float(rng.choice([0.0, 0.05, 0.5]))
+    reachable = safe | (rng.random(shape) < float(rng.choice([0.0, 0.1, 0.9])))
+    for k, (c, got) in enumerate(zip(clusters, cluster_centres(cells, starts, safe, reachable), strict=True)):
+        want = nearest_to_mean(c, safe, True)
+        if want < 0:
+            want = nearest_to_mean(c, reachable, True)
+        assert got == (starts[k] + want if want >= 0 else -1 - (starts[k] + nearest_to_mean(c, safe, False)))
+    weight = (rng.random((50, 50, 8)) < 0.3).astype(np.float32)
+    tsdf = rng.uniform(-1, 1, size=weight.shape).astype(np.float32)
+    fractions = solid_fractions(weight, tsdf, cells, starts, 2, 6)
+    assert list(fractions) == [solid_fraction(weight, tsdf, c, 2, 6) for c in clusters]
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_sized_groups_match_sorted_group_labels(seed):
+    rng = np.random.default_rng(seed)
+    parts, groups = [], []
+    for _ in range(int(rng.integers(0, 3))):
+        n = int(rng.integers(0, 80))
+        cells = rng.integers(0, 100, size=(n, 2)).astype(np.int64)
+        labels = rng.integers(-1, int(rng.integers(1, 15)), size=n).astype(np.int64)
+        parts.append((cells, labels))
+        groups += [cells[g] for g in group_labels(labels) if len(g) >= 4]
+    cells, starts = sized_groups(parts, 4)
+    want = sorted(groups, key=len, reverse=True)
+    assert len(starts) == len(want) + 1 and starts[0] == 0
+    for k, g in enumerate(want):
+        assert np.array_equal(cells[starts[k]:starts[k + 1]], g)
+    assert len(cells) == starts[-1]

@@ -204,6 +204,35 @@ def group_labels(labels: np.ndarray) -> list[np.ndarray]:
     return [order[s:e] for s, e in zip(starts, ends, strict=True) if e > s and sorted_labels[s] >= 0]
 
 
+def sized_groups(parts: list[tuple[np.ndarray, np.ndarray]], min_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """The clusters of at least ``min_cells`` cells of each (cells (N, 2), DBSCAN labels (N,)) of
+    ``parts``, biggest first, equal sizes in part order then label order (as a stable sort by size
+    of the ``group_labels`` groups of each part in turn), each one's cells in their order:
+    (cells (M, 2) int64, one cluster after the other, starts (K + 1,) int64: cluster k is
+    ``cells[starts[k]:starts[k + 1]]``)."""
+    cells, group, sizes = [], [], []
+    for part_cells, labels in parts:
+        if len(labels) == 0 or labels.max() < 0:
+            continue
+        counts = np.bincount(labels[labels >= 0])
+        keep = labels >= 0
+        keep[keep] = counts[labels[keep]] >= min_cells
+        cells.append(part_cells[keep])
+        group.append(labels[keep] + sum(len(s) for s in sizes))  # one number per group, in order
+        sizes.append(np.where(counts >= min_cells, counts, 0))
+    if not cells:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(1, dtype=np.int64)
+    all_sizes = np.concatenate(sizes)
+    rank = np.empty(len(all_sizes), dtype=np.int64)
+    by_size = np.argsort(-all_sizes, kind="stable")
+    rank[by_size] = np.arange(len(all_sizes))
+    order = np.argsort(rank[np.concatenate(group)], kind="stable")
+    kept = all_sizes[by_size]
+    kept = kept[kept > 0]
+    starts = np.concatenate([[0], np.cumsum(kept)]).astype(np.int64)
+    return np.ascontiguousarray(np.concatenate(cells)[order], dtype=np.int64), starts
+
+
 def doorway_score(size_cells: int, max_size_cells: int, span_m: float, explored_fraction: float,
                   distance_to_visited_m: float, span_weight: float, unexplored_weight: float) -> float:
     """size/max_size + span_weight·span + unexplored_weight·(1 - explored fraction of the 7x7

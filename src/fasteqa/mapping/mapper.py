@@ -20,9 +20,9 @@ import numpy as np
 
 from fasteqa.errors import SceneError
 from fasteqa.mapping.candidate_masks import CandidateMasks, doorway_cells
-from fasteqa.mapping.clusters import nearest_to_mean, solid_fraction
+from fasteqa.mapping.clusters import cluster_centres, concatenated, solid_fractions
 from fasteqa.mapping.config import MappingConfig
-from fasteqa.mapping.doorways import doorway_score, grid_dbscan, group_labels, patch_fraction
+from fasteqa.mapping.doorways import doorway_score, grid_dbscan, patch_fraction, sized_groups
 from fasteqa.mapping.free_space import GridMaps, grow_box, nearest_true, shift_box, union_box
 from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters, frontier_score, split_cluster
 from fasteqa.mapping.maps import Frontier, Maps2D, PlannedPath
@@ -245,64 +245,63 @@ class Mapper:
             return []
         i0, i1, j0, j1 = win
         reach = m.reachable[i0:i1, j0:j1]
-        groups = []
         masks.update(m.occupied, m.free, self.grid.observed_box)  # updated where the maps changed
         gaps = masks.gap_x[i0:i1, j0:j1], masks.gap_y[i0:i1, j0:j1]
         # Gaps bounded along x and along y are clustered apart (with the depth filter): a door in
         # a corridor's side wall and the corridor itself touch but are different openings.
         # Without it, all candidates are clustered together, as the reference code does.
+        parts = []
         for cand in gaps if masks.depth is not None else [gaps[0] | gaps[1]]:
             cells = np.argwhere(cand & reach)
-            labels = grid_dbscan(cells, cfg.dbscan_eps_voxels, cfg.dbscan_min_samples)
-            groups += [cells[g] for g in group_labels(labels) if len(g) >= cfg.min_doorway_cluster_cells]
-        if not groups:
+            parts.append((cells, grid_dbscan(cells, cfg.dbscan_eps_voxels, cfg.dbscan_min_samples)))
+        cells, starts = sized_groups(parts, cfg.min_doorway_cluster_cells)  # biggest first
+        if len(cells) == 0:
             return []
-        max_size = max(len(g) for g in groups)
+        cells += np.array([i0, j0])
+        lintels, lo = self._lintels(cells, starts), starts[:-1]
+        spans = (np.maximum.reduceat(cells, lo) - np.minimum.reduceat(cells, lo) + 1).max(axis=1)
+        max_size = int(starts[1] - starts[0])
         out: list[Frontier] = []
-        for g in sorted(groups, key=len, reverse=True):
-            c = g + np.array([i0, j0])
-            centre = self._cluster_centre(c)
+        for k, centre in enumerate(self._cluster_centres(cells, starts)):
             if centre is None:
                 continue
             xy = self.to_world(centre)
-            # A cell can be a gap along both axes: keep one cluster per opening. (The lintel test,
-            # the dearest, comes last; the order of these filters does not change the result.)
+            # A cell can be a gap along both axes: keep one cluster per opening.
             duplicate = masks.depth is not None and any(
                 math.dist(xy, f.center_xy) < cfg.doorway_max_depth_m / 2 for f in out)
-            if duplicate or self.is_visited(xy) or not self._has_lintel(c):
+            if duplicate or self.is_visited(xy) or not lintels[k]:
                 continue
             # span and distance in metres, or in cells as the reference scores them
             metres = cfg.doorway_score_units == "m"
-            span = float((c.max(axis=0) - c.min(axis=0) + 1).max()) * (cfg.voxel_size_m if metres else 1.0)
+            span = float(spans[k]) * (cfg.voxel_size_m if metres else 1.0)
             dist = self._distance_to_places(xy) / (1.0 if metres else cfg.voxel_size_m)
+            c = cells[lo[k]:starts[k + 1]]
             score = doorway_score(len(c), max_size, span, patch_fraction(m.explored, centre),
                                   dist, cfg.span_weight, cfg.unexplored_weight)
             out.append(Frontier(xy, "doorway", len(c), score, c))
         out.sort(key=lambda f: -f.score)
         return out
 
-    def _has_lintel(self, cells: np.ndarray) -> bool:
-        """False when the lintel band above the cluster is observed and holds no surface."""
+    def _lintels(self, cells: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Per cluster: False when the lintel band above it is observed and holds no surface."""
         band = self.config.lintel_band_m
         if band is None:
-            return True
+            return np.ones(len(starts) - 1, dtype=bool)
         vol = self.volume
         k0, k1 = vol.height_to_index(band[0]), vol.height_to_index(band[1]) + 1
-        fraction = solid_fraction(vol.weight, vol.tsdf, cells, k0, k1)
-        return fraction < 0 or fraction >= 0.2
+        fraction = solid_fractions(vol.weight, vol.tsdf, cells, starts, k0, k1)
+        return (fraction < 0) | (fraction >= 0.2)
 
-    def _cluster_centre(self, cells: np.ndarray) -> tuple[int, int] | None:
-        """The cluster cell nearest to the cluster's mean among its safe cells, else among its
-        reachable cells, else the reachable cell nearest to that (None when none is near). A
-        ring-shaped cluster's mean may lie far from all its cells; the centre never does."""
-        m = self.maps
-        cells = np.ascontiguousarray(cells, dtype=np.int64)
-        for mask in (m.safe, m.reachable):
-            k = nearest_to_mean(cells, mask, True)
-            if k >= 0:
-                return int(cells[k, 0]), int(cells[k, 1])
-        k = nearest_to_mean(cells, m.safe, False)
-        return self._snap_cell((int(cells[k, 0]), int(cells[k, 1])))
+    def _cluster_centres(self, cells: np.ndarray, starts: np.ndarray) -> list[tuple[int, int] | None]:
+        """Per cluster ``cells[starts[k]:starts[k + 1]]``: its cell nearest to its mean among its
+        safe cells, else among its reachable cells, else the reachable cell nearest to that (None
+        when none is near). A ring-shaped cluster's mean may lie far from all its cells; the centre
+        never does."""
+        out = []
+        for k in cluster_centres(cells, starts, self.maps.safe, self.maps.reachable):
+            i, j = cells[k if k >= 0 else -1 - k]
+            out.append((int(i), int(j)) if k >= 0 else self._snap_cell((int(i), int(j))))
+        return out
 
     def frontiers(self) -> list[Frontier]:
         """Unvisited frontier clusters (explored reachable cells next to unexplored), best first."""
@@ -320,10 +319,11 @@ class Mapper:
         clusters = [c + np.array([i0, j0]) for c in frontier_clusters(mask)]
         clusters = [part for c in clusters if len(c) >= cfg.min_frontier_cluster_cells
                     for part in split_cluster(c, self._agent_cell, cfg.frontier_max_cluster_cells)]
+        if not clusters:
+            return []
         agent = self.to_world(self._agent_cell)
         items = []
-        for c in clusters:
-            centre = self._cluster_centre(c)
+        for c, centre in zip(clusters, self._cluster_centres(*concatenated(clusters)), strict=True):
             if centre is None:
                 continue
             xy = self.to_world(centre)
