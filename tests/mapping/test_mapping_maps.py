@@ -113,6 +113,41 @@ def test_grid_dbscan_equals_sklearn():
     assert grid_dbscan(np.zeros((0, 2)), 5, 3).shape == (0,)
 
 
+def _dbscan_in_index_order(cells: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
+    """DBSCAN written out: clusters seeded in index order, each expanded in full before the
+    next, so a border point goes to the first cluster that reaches it."""
+    d2 = ((cells[:, None, :] - cells[None, :, :]) ** 2).sum(axis=-1)
+    near = d2 <= eps * eps + 1e-9
+    core = near.sum(axis=1) >= min_samples
+    labels = -np.ones(len(cells), dtype=np.int64)
+    n = 0
+    for p in range(len(cells)):
+        if labels[p] >= 0 or not core[p]:
+            continue
+        labels[p], stack = n, [p]
+        while stack:
+            for k in np.flatnonzero(near[stack.pop()]):
+                if labels[k] < 0:
+                    labels[k] = n
+                    if core[k]:
+                        stack.append(k)
+        n += 1
+    return labels
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_grid_dbscan_labels_equal_dbscan_in_index_order(seed):
+    """Not only the partition: the label numbers and the border points' clusters, which decide
+    the order of equal-sized doorway clusters."""
+    rng = np.random.default_rng(seed)
+    eps, min_samples = [(5.0, 3), (1.5, 1), (2.0, 4), (3.0, 6)][seed % 4]
+    side, n = int(rng.integers(10, 70)), int(rng.integers(1, 300))
+    cells = np.unique(rng.integers(0, side, size=(n, 2)), axis=0)
+    rng.shuffle(cells)  # any order, not only row-major
+    want = _dbscan_in_index_order(cells, eps, min_samples)
+    assert np.array_equal(grid_dbscan(cells, eps, min_samples), want)
+
+
 def test_jagged_wall_cells_are_not_doorways():
     cfg = MappingConfig()
     mapper_like = np.zeros((40, 40), bool)

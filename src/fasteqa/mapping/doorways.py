@@ -141,18 +141,26 @@ def oriented_candidates(occupied: np.ndarray, free: np.ndarray, delta_cells: int
 
 @numba.njit(cache=True)
 def _grid_dbscan_kernel(cells, offsets, min_samples, shape0, shape1):  # pragma: no cover - compiled
-    n = cells.shape[0]
-    index = -np.ones((shape0, shape1), dtype=np.int64)
+    """DBSCAN labels of distinct cells in [0, shape0) x [0, shape1), neighbours the ``offsets``.
+    The index grid is padded by the offsets' reach so that a neighbour is one flat add away."""
+    n, m = cells.shape[0], offsets.shape[0]
+    r = 0
+    for o in range(m):
+        r = max(r, abs(offsets[o, 0]), abs(offsets[o, 1]))
+    w = shape1 + 2 * r
+    index = np.full((shape0 + 2 * r) * w, -1, dtype=np.int32)
+    flat = np.empty(n, dtype=np.int64)
     for p in range(n):
-        index[cells[p, 0], cells[p, 1]] = p
-    m = offsets.shape[0]
+        flat[p] = (cells[p, 0] + r) * w + cells[p, 1] + r
+        index[flat[p]] = p
+    step = np.empty(m, dtype=np.int64)
+    for o in range(m):
+        step[o] = offsets[o, 0] * w + offsets[o, 1]
     core = np.zeros(n, dtype=np.bool_)
     for p in range(n):
         cnt = 0
         for o in range(m):
-            i = cells[p, 0] + offsets[o, 0]
-            j = cells[p, 1] + offsets[o, 1]
-            if 0 <= i < shape0 and 0 <= j < shape1 and index[i, j] >= 0:
+            if index[flat[p] + step[o]] >= 0:
                 cnt += 1
         core[p] = cnt >= min_samples
     labels = -np.ones(n, dtype=np.int64)
@@ -169,15 +177,12 @@ def _grid_dbscan_kernel(cells, offsets, min_samples, shape0, shape1):  # pragma:
             top -= 1
             q = stack[top]
             for o in range(m):
-                i = cells[q, 0] + offsets[o, 0]
-                j = cells[q, 1] + offsets[o, 1]
-                if 0 <= i < shape0 and 0 <= j < shape1:
-                    r = index[i, j]
-                    if r >= 0 and labels[r] < 0:
-                        labels[r] = n_clusters
-                        if core[r]:
-                            stack[top] = r
-                            top += 1
+                k = index[flat[q] + step[o]]
+                if k >= 0 and labels[k] < 0:
+                    labels[k] = n_clusters
+                    if core[k]:
+                        stack[top] = k
+                        top += 1
         n_clusters += 1
     return labels
 
