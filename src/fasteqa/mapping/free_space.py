@@ -134,7 +134,8 @@ class GridMaps:
 
     def set_init_disc(self, cell: tuple[int, int]) -> tuple[int, int, int, int]:
         """Mark the disc of ``init_clearance_m`` around ``cell`` traversable; returns its box."""
-        box = self._stamp(self.walked, np.asarray([cell]), self.config.init_clearance_m / self.config.voxel_size_m)
+        radius = self.config.init_clearance_m / self.config.voxel_size_m
+        box = self._stamp(self.walked, np.asarray([cell]), radius)
         self.observed_box = union_box(self.observed_box, box)
         return box
 

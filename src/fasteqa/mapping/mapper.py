@@ -128,9 +128,9 @@ class Mapper:
                              f"y [{b[1, 0]:.2f}, {b[1, 1]:.2f}]")
         if self._agent_cell is None:
             self._dirty = union_box(self._dirty, self.grid.set_init_disc(cell))
-        for walk in self._walks:
+        for walked in self._walks:
             r = self.config.walked_clearance_m / self.config.voxel_size_m
-            box = self.grid.set_walked((walk - np.asarray(self.origin)) / self.config.voxel_size_m, r)
+            box = self.grid.set_walked((walked - np.asarray(self.origin)) / self.config.voxel_size_m, r)
             self._dirty = union_box(self._dirty, box)
         self._walks.clear()
         if self._dirty is not None:
