@@ -17,6 +17,7 @@ import numpy as np
 from scipy import ndimage
 
 from fasteqa.mapping import Frontier, Mapper, PlannedPath
+from fasteqa.mapping.frontiers import frontier_clusters
 from fasteqa.perception.base import RoomDetection
 from fasteqa.records import ActionKind, StepType
 from fasteqa.types import Observation, ParsedQuestion, Pose
@@ -215,21 +216,20 @@ def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: 
     floor that borders space never observed at all (neither free nor occupied), or that was seen
     from afar but never "explored". The explored rule marks whole columns, so occluded floor can
     count as explored while still unknown; this keeps the leftover budget looking at new space."""
-    maps = mapper.maps
-    unknown = ~(maps.free | maps.occupied)
-    borders = ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool)) & maps.reachable
-    targets = (borders | (maps.free & ~maps.explored)) & maps.reachable
-    here = np.array(mapper.to_cell((pose.x, pose.y)))
-    targets[max(0, here[0] - 5) : here[0] + 6, max(0, here[1] - 5) : here[1] + 6] = (
-        False  # not where we stand
-    )
-    labels, n = ndimage.label(targets, structure=np.ones((3, 3), bool))
-    if n == 0:
+    win = mapper.observed_window()
+    if win is None:
         return None
-    sizes = np.bincount(labels.ravel())
+    i0, i1, j0, j1 = win  # everything reachable lies inside, its unobserved rim included
+    maps = mapper.maps
+    free, occupied = maps.free[i0:i1, j0:j1], maps.occupied[i0:i1, j0:j1]
+    reachable, explored = maps.reachable[i0:i1, j0:j1], maps.explored[i0:i1, j0:j1]
+    borders = ndimage.binary_dilation(~(free | occupied), structure=np.ones((3, 3), bool)) & reachable
+    targets = (borders | (free & ~explored)) & reachable
+    here = np.array(mapper.to_cell((pose.x, pose.y)))
+    hi, hj = here[0] - i0, here[1] - j0
+    targets[max(0, hi - 5) : max(0, hi + 6), max(0, hj - 5) : max(0, hj + 6)] = False  # not where we stand
     best, best_d = None, math.inf
-    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
-        cells = np.argwhere(labels == k)
+    for cells in _patches(targets, (i0, j0), min_cells):
         cells = cells[~mapper.visited_cells(cells)]  # the nearest cell not given up on yet
         if len(cells) == 0:
             continue
@@ -258,15 +258,15 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
     gap the map closed, e.g. beside furniture in a corridor). Try a straight move toward its
     nearest cell; the simulator checks collisions, and a blocked try drops the goal and the
     floor within 1 m of it."""
-    maps = mapper.maps
-    labels, n = ndimage.label(maps.free & ~maps.reachable, structure=np.ones((3, 3), bool))
-    if n == 0:
+    win = mapper.observed_window()
+    if win is None:
         return None
+    i0, i1, j0, j1 = win
+    maps = mapper.maps
+    detached = maps.free[i0:i1, j0:j1] & ~maps.reachable[i0:i1, j0:j1]
     here = np.array(mapper.to_cell((pose.x, pose.y)))
-    sizes = np.bincount(labels.ravel())
     best, best_d = None, math.inf
-    for k in np.nonzero(sizes[1:] >= min_cells)[0] + 1:
-        cells = np.argwhere(labels == k)
+    for cells in _patches(detached, (i0, j0), min_cells):
         cells = cells[~mapper.visited_cells(cells)]
         if len(cells) == 0:
             continue
@@ -288,3 +288,11 @@ def detached_floor_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells
         note=f"detached floor at ({best[0]:.1f}, {best[1]:.1f})",
         drop_on_block_m=1.0,  # a straight try is not worth repeating beside the same spot
     )
+
+
+def _patches(mask: np.ndarray, offset: tuple[int, int], min_cells: int) -> Iterator[np.ndarray]:
+    """The 8-connected patches of ``mask`` (a window of the map at ``offset``) of at least
+    ``min_cells`` cells, as map cells (K, 2), in label order, each in row-major order."""
+    for cells in frontier_clusters(mask):
+        if len(cells) >= min_cells:
+            yield cells + np.asarray(offset, dtype=np.int64)

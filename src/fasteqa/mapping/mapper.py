@@ -224,6 +224,10 @@ class Mapper:
         places = self._visited + self._trail
         return min((math.dist(xy, p) for p in places), default=0.0)
 
+    def observed_window(self) -> tuple[int, int, int, int] | None:
+        """(i0, i1, j0, j1): the box of the cells observed so far, grown by one cell (or None)."""
+        return self._window(1)
+
     def _window(self, margin: int) -> tuple[int, int, int, int] | None:
         box = self.grid.observed_box
         return None if box is None else grow_box(box, margin, self.grid.shape)
