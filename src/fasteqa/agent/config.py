@@ -90,9 +90,10 @@ class AgentConfig:
     episodes "explored" with floor left unseen (README deviations table)."""
     local_fraction: float = 0.6
     """Fraction of the way walked toward the back-projected room centroid."""
-    heatmap_threshold: float = 0.5
-    """Room heatmap threshold before the largest contour is taken (ours 0.5 on the backend's
-    heatmap; the reference code: 0.75 after min-max normalisation, ``heatmap_normalize``)."""
+    heatmap_threshold: float = 0.75
+    """Room heatmap threshold before the largest contour is taken: the reference code's 0.75 (it
+    applies it after min-max normalisation, ``heatmap_normalize``; ours thresholds the backend's
+    heatmap as it is). Was 0.5: 0.75 scored better on two procedural sets (README deviations)."""
     heatmap_normalize: bool = False
     """Min-max normalise the room heatmap to [0, 1] before thresholding, as the reference code
     does (ours: the backends' heatmaps are already in [0, 1])."""

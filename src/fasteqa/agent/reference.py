@@ -40,7 +40,6 @@ DEVIATIONS: tuple[Deviation, ...] = (
     # frontier fallback
     Deviation("agent.frontier_fallback", "weighted", "frontier-fallback"),
     # room-entry heatmap
-    Deviation("agent.heatmap_threshold", 0.75, "heatmap-threshold"),
     Deviation("agent.heatmap_normalize", True, "heatmap-normalize"),
     Deviation("agent.heatmap_morph_px", 10, "heatmap-morph"),
     Deviation("agent.heatmap_min_area_px", 500, "heatmap-min-area"),
@@ -67,9 +66,10 @@ SHARED: dict[str, Any] = {
     "agent.spin_views": 3,
     "agent.spin_counts_as_steps": True,
     "agent.budget_area": "bbox",
+    "agent.heatmap_threshold": 0.75,
 }
-"""Reference behaviour that is already our default (the step accounting): pinned in the preset so
-that it stays the reference whatever the defaults become."""
+"""Reference behaviour that is already our default (the step accounting, the heatmap threshold):
+pinned in the preset so that it stays the reference whatever the defaults become."""
 
 REFERENCE_OVERRIDES: dict[str, Any] = {**{d.field: d.reference for d in DEVIATIONS}, **SHARED}
 """The ``reference`` preset's overrides."""
