@@ -152,9 +152,10 @@ class DoorwayFrontiers:
         d = min(math.dist(f.center_xy, p) for p in self.prefer)
         return self.prefer_weight / (1.0 + d)
 
-    def _cost(self, f: Frontier, farthest_m: float) -> float:
-        """distance_weight x the opening's distance from the agent over the farthest one's."""
-        if self.distance_weight <= 0 or self.here is None:
+    def _cost(self, f: Frontier, farthest_m: float | None) -> float:
+        """distance_weight x the opening's distance from the agent over the farthest one's
+        (``farthest_m``; None: no travel cost)."""
+        if farthest_m is None or self.here is None:
             return 0.0
         return self.distance_weight * math.dist(f.center_xy, self.here) / max(farthest_m, 1e-6)
 
@@ -174,9 +175,10 @@ class DoorwayFrontiers:
                 yield Frontier(goal, "doorway", 1, math.inf, np.empty((0, 2), np.int64))
         # Lazily: the frontiers are only computed when no doorway can be walked to.
         doors = [f for f in mapper.doorways() if not self.filter_leads or leads_somewhere(mapper, f)]
-        near = self.distance_weight > 0 and self.here is not None and len(doors) > 1
-        if (self.prefer and self.prefer_weight > 0) or near:
-            far = max((math.dist(f.center_xy, self.here) for f in doors), default=1.0) if near else 1.0
+        far = None  # the farthest opening's distance, when travel cost orders them
+        if self.distance_weight > 0 and self.here is not None and len(doors) > 1:
+            far = max(math.dist(f.center_xy, self.here) for f in doors)
+        if (self.prefer and self.prefer_weight > 0) or far is not None:
             doors.sort(key=lambda f: -(f.score + self._bonus(f) - self._cost(f, far)))
         yield from doors
         yield from (mapper.frontiers() if self.fallback is None else self.fallback.candidates(mapper))
