@@ -413,8 +413,8 @@ def test_choices_come_from_the_family_functions(capsys):
     text = " ".join(capsys.readouterr().out.split())  # independent of where the help wraps
     assert "{" + ",".join(POLICIES.names()) + "}" in text
     names = compact_names(PRESETS.names())
-    assert names.endswith("k1..k6, lam0.5, lam0.6, reference, dev-* (29)")
-    assert "reference, dev-* (29) (default:" in text
+    assert names.endswith("k1..k6, lam0.5, lam0.6, reference, dev-* (30)")
+    assert "reference, dev-* (30) (default:" in text
 
 
 def test_python_dash_m_fasteqa_is_the_command():

@@ -40,6 +40,7 @@ REFERENCE = {
     "agent.room_prior_weight": 0.0,
     "agent.doorway_distance_weight": 0.0,
     "agent.frontier_fallback": "weighted",
+    "agent.frontier_hysteresis": 0.0,
     "agent.heatmap_threshold": 0.75,
     "agent.heatmap_normalize": True,
     "agent.heatmap_morph_px": 10,
@@ -128,6 +129,8 @@ def test_dry_run_shows_every_reference_value(tmp_path, capsys):
         ("mapping.walked_clearance_m", -0.1),
         ("mapping.frontier_unknown", "yes"),
         ("agent.look_min_gain_m2", -1.0),
+        ("agent.frontier_hysteresis", -0.1),
+        ("agent.frontier_hysteresis", 3.0),
     ],
 )
 def test_bad_switch_values_name_the_field(key, bad):

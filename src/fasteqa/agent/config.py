@@ -131,6 +131,12 @@ class AgentConfig:
     so that of two openings alike the nearer is taken first (the frontier score's distance term).
     Ours; 0: the reference score alone, which rewards distance from the places visited and has no
     travel cost."""
+    frontier_hysteresis: float = 0.2
+    """When no doorway is left, the frontier walked toward on the last global step stays the goal
+    while it is still a frontier (a cluster within 0.6 m of it) scoring within this of the best
+    (scores are in [-1, 1]): the size and distance terms change as the map grows and the agent
+    moves, and re-ranking every step sent the agent back and forth between far frontiers. Ours;
+    0: the best-scored frontier every step (the reference)."""
     room_prior_weight: float = 2.0
     """Doorway score bonus toward relevant rooms seen from outside: + this / (1 + distance in
     metres from the opening to the nearest such sighting). 0 ranks openings by the reference
@@ -214,6 +220,7 @@ class AgentConfig:
         check_range("agent.look_min_gain_m2", self.look_min_gain_m2, 0.0, 1e6)
         check_range("agent.room_prior_weight", self.room_prior_weight, 0.0, 100.0)
         check_range("agent.doorway_distance_weight", self.doorway_distance_weight, 0.0, 100.0)
+        check_range("agent.frontier_hysteresis", self.frontier_hysteresis, 0.0, 2.0)
         check_range("agent.stop_check_min_score", self.stop_check_min_score, 0.0, 1.0)
         check_range("agent.bump_radius_m", self.bump_radius_m, 0.0, 10.0)
         if not isinstance(self.blocked_retries, int) or self.blocked_retries < 1:

@@ -116,6 +116,9 @@ def leads_somewhere(
     return patch.size > 0 and float(1.0 - patch.mean()) >= min_unexplored
 
 
+_SAME_GOAL_M = 0.6  # a frontier this near last step's goal is that goal
+
+
 class DoorwayFrontiers:
     """FAST-EQA's global relevance: narrow openings first, frontiers when none is left.
 
@@ -127,7 +130,8 @@ class DoorwayFrontiers:
     offered first until it is visited, as the reference keeps its target until reached.
     ``leads_somewhere``: skip openings with little unexplored space around them. ``fallback``:
     the strategy that orders the frontiers when no doorway is left (None: the map's scored
-    frontiers, best first)."""
+    frontiers, best first). ``hysteresis``: AgentConfig's ``frontier_hysteresis`` (the goal of
+    the last global step is ``last``, set through ``chosen``)."""
 
     name = "doorways"
 
@@ -138,6 +142,7 @@ class DoorwayFrontiers:
         leads_somewhere: bool = True,
         fallback: FrontierStrategy | None = None,
         distance_weight: float = 0.0,
+        hysteresis: float = 0.0,
     ):
         self.prefer_weight = prefer_weight
         self.prefer: list[tuple[float, float]] = []
@@ -145,6 +150,12 @@ class DoorwayFrontiers:
         self.committed: tuple[float, float] | None = None
         self.distance_weight = distance_weight
         self.here: tuple[float, float] | None = None  # the agent, set by the policy each step
+        self.hysteresis = hysteresis
+        self.last: tuple[str, tuple[float, float]] | None = None  # (kind, goal) of the last global step
+
+    def forget_goals(self) -> None:
+        """A new episode: no committed doorway, no last goal."""
+        self.committed = self.last = None
 
     def _bonus(self, f: Frontier) -> float:
         if not self.prefer or self.prefer_weight <= 0:
@@ -164,6 +175,8 @@ class DoorwayFrontiers:
         committed frontier)."""
         doorway = action.kind == ActionKind.MOVE and action.step_type == StepType.GLOBAL
         self.committed = action.frontier_xy if self.commit and doorway else None
+        moved = action.kind == ActionKind.MOVE and action.frontier_xy is not None
+        self.last = ("doorway" if doorway else "frontier", action.frontier_xy) if moved else None
         if self.fallback is not None and hasattr(self.fallback, "committed"):
             frontier = action.kind == ActionKind.MOVE and action.step_type == StepType.FRONTIER
             self.fallback.committed = action.frontier_xy if frontier else None
@@ -181,7 +194,19 @@ class DoorwayFrontiers:
         if (self.prefer and self.prefer_weight > 0) or far is not None:
             doors.sort(key=lambda f: -(f.score + self._bonus(f) - self._cost(f, far)))
         yield from doors
-        yield from (mapper.frontiers() if self.fallback is None else self.fallback.candidates(mapper))
+        if self.fallback is not None:
+            yield from self.fallback.candidates(mapper)
+        else:
+            yield from self._kept_first(mapper.frontiers())
+
+    def _kept_first(self, frontiers: list[Frontier]) -> list[Frontier]:
+        """The last frontier goal first while its score is within ``hysteresis`` of the best."""
+        if self.hysteresis <= 0 or self.last is None or self.last[0] != "frontier" or not frontiers:
+            return frontiers
+        same = [f for f in frontiers if math.dist(f.center_xy, self.last[1]) < _SAME_GOAL_M]
+        if not same or same[0].score < frontiers[0].score - self.hysteresis:
+            return frontiers
+        return [same[0], *(f for f in frontiers if f is not same[0])]
 
 
 class PlainFrontiers:

@@ -97,7 +97,9 @@ class FastEQAPolicy:
         if fallback is not None:  # a sampling fallback: one seeded stream per episode
             fallback.reset(np.random.default_rng([seed, zlib.crc32(task.question_id.encode())]))
             fallback.use_value = False
-        if hasattr(self.strategy, "committed"):
+        if isinstance(self.strategy, DoorwayFrontiers):
+            self.strategy.forget_goals()
+        elif hasattr(self.strategy, "committed"):
             self.strategy.committed = None
 
     def observe(self, ctx: StepContext) -> None:
@@ -242,7 +244,7 @@ def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPoli
             fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa)
         strategy = DoorwayFrontiers(
             a.room_prior_weight, a.doorway_commit, a.doorway_leads_somewhere, fallback,
-            a.doorway_distance_weight,
+            a.doorway_distance_weight, a.frontier_hysteresis,
         )
     local = LocalRelevance(perception.room_heatmap, a) if a.local_relevance else None
     return FastEQAPolicy(strategy, local, a)

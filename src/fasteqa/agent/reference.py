@@ -39,6 +39,7 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation("agent.doorway_distance_weight", 0.0, "doorway-distance"),
     # frontier fallback
     Deviation("agent.frontier_fallback", "weighted", "frontier-fallback"),
+    Deviation("agent.frontier_hysteresis", 0.0, "frontier-hysteresis"),
     # room-entry heatmap
     Deviation("agent.heatmap_normalize", True, "heatmap-normalize"),
     Deviation("agent.heatmap_morph_px", 10, "heatmap-morph"),
