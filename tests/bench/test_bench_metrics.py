@@ -117,6 +117,19 @@ def test_summarize_step_time_per_loop_iteration_and_budget_area():
     assert s_old["normalized_steps"] == pytest.approx((3 / 30 + 5 / 30) / 2)
 
 
+def test_summarize_evidence_seen_and_first_evidence_step():
+    rows = [_mc_row(f"q{i}", 0, True) for i in range(4)]
+    for r, evidence, first in zip(rows, ([3], [4, 5], [6], []), (2, None, 7, None), strict=True):
+        r["evidence"], r["first_evidence_step"] = evidence, first
+    s = m.summarize(rows, "hm-eqa")
+    assert s["evidence_seen"] == pytest.approx(2 / 3)  # the row without evidence does not count
+    assert s["first_evidence_step"] == pytest.approx(4.5)  # over the two that saw it
+    for r in rows:
+        r["evidence"] = []
+    s = m.summarize(rows, "hm-eqa")
+    assert s["evidence_seen"] is None and s["first_evidence_step"] is None
+
+
 def _open_row(qid, sigma, pred="a chair", label=None, l=4.0, p=8.0, trial=0):
     return {
         "question_id": qid,

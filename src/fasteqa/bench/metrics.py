@@ -259,6 +259,7 @@ def summarize(
         "llm_match": trial_mean("llm_match"),
         "llm_score": trial_mean("llm_score"),
         "e_path": _e_path_rows(rows, family),
+        **_evidence(rows),
         "step_time_s": iteration_time,
         "mean_step_time_s": mean_step,
         "step_time_breakdown_s": breakdown,
@@ -273,6 +274,19 @@ def summarize(
         "served_models": served_models(rows),
         "fallbacks": fallback_counts(rows),
         "judge": judge_summary(rows, family),
+    }
+
+
+def _evidence(rows: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:
+    """``evidence_seen``: the share of the episodes whose evidence came into view (over the rows
+    that know their evidence); ``first_evidence_step``: the mean step it first did, over those
+    that saw it (compare runs on the questions both saw: a run that sees more hard cases has a
+    later mean). Both null when no row knows its evidence."""
+    known = [r for r in rows if r.get("evidence")]
+    seen = [int(r["first_evidence_step"]) for r in known if r.get("first_evidence_step") is not None]
+    return {
+        "evidence_seen": len(seen) / len(known) if known else None,
+        "first_evidence_step": sum(seen) / len(seen) if seen else None,
     }
 
 

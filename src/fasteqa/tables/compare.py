@@ -24,6 +24,7 @@ NUMBER_COLUMNS = (
     ("normalized_steps", "norm. steps", 3),
     ("normalized_steps_reference", "norm. steps (ref.)", 3),
     ("e_path", "E_path", 1),
+    ("first_evidence_step", "first evidence (step)", 1),
     ("step_time_s", "step time (s)", 3),
 )
 NONE_TEXT = "—"
