@@ -413,7 +413,10 @@ def test_choices_come_from_the_family_functions(capsys):
     text = " ".join(capsys.readouterr().out.split())  # independent of where the help wraps
     assert "{" + ",".join(POLICIES.names()) + "}" in text
     names = compact_names(PRESETS.names())
-    assert names.endswith("k1..k6, lam0.5, lam0.6, reference, dev-* (30)")
+    assert names.endswith(
+        "k1..k6, lam0.5, lam0.6, fast-eqa-budget1.5, fbe-budget1.5, fast-eqa-budget2, fbe-budget2, "
+        "reference, dev-* (30)"
+    )
     assert "reference, dev-* (30) (default:" in text
 
 

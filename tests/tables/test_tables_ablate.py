@@ -17,6 +17,7 @@ import pytest
 from tables_cli import CHEAP, generate
 
 from fasteqa import rundir
+from fasteqa.agent.registry import get_preset
 from fasteqa.cli import main
 from fasteqa.errors import ConfigError, DataFormatError
 from fasteqa.tables.paper import paper_numbers, parse_paper_numbers
@@ -50,8 +51,10 @@ def test_table3_fills_every_cell_with_std_and_skips_finished_presets(runs, tmp_p
         std = summary["trials"]["std"]
         assert summary["trials"]["n"] == 2 and summary["n_episodes"] == 2
         assert r[2] == f"{summary[summary['trials']['metric']]:.1f} ± {std:.1f}", r
-        assert r[3] == "2" and r[4] == "2" and "—" not in r[2:7]
-        assert r[7] == f"{paper_numbers().value('table3', preset):g}"
+        assert r[3] == "2" and r[4] == "2" and "—" not in (*r[2:6], r[7])
+        first = summary["first_evidence_step"]  # "—" when no episode saw its evidence
+        assert r[6] == ("—" if first is None else f"{first:.1f}")
+        assert r[8] == f"{paper_numbers().value('table3', preset):g}"
     assert "ORACLE: in 5 of 5 runs" in md
     assert "| SR ± std (this run) |" in md
     html = (out / "table.html").read_text()
@@ -121,6 +124,12 @@ def test_suites_registry_and_presets():
         "fast-eqa",
         "no-vlm",
     ]
+    budget = get_suites("budget")[0].rows
+    configs = [get_preset(r.preset) for r in budget]
+    assert [(c.policy, c.agent.budget_factor) for c in configs] == [
+        ("fast-eqa", 1.5), ("fbe", 1.5), ("fast-eqa", 2.0), ("fbe", 2.0), ("fast-eqa", 3.0), ("fbe", 3.0)
+    ]
+    assert [r.preset for r in budget][-2:] == ["fast-eqa", "fbe"]  # the reference budget: the plain presets
     with pytest.raises(ConfigError, match="unknown suite 'nope'; valid: table3, k, lambda"):
         get_suites("nope")
     register_suite("extra", "An extra suite", [("full", "fast-eqa")])

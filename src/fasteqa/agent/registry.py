@@ -71,6 +71,9 @@ register_policy(
     "Explore-EQA: frontiers sampled by a semantic value map, confidence stopping (baseline)",
 )
 
+BUDGET_SWEEP = (1.5, 2.0)
+"""The budget factors of the budget sweep besides the default 3 (agent.budget_factor)."""
+
 register_preset("fast-eqa", "FAST-EQA with the defaults")
 register_preset("fbe", "frontier-based exploration baseline", policy="fbe")
 register_preset("random", "random-waypoint baseline", policy="random")
@@ -91,6 +94,14 @@ for _lam in (0.5, 0.6):
     register_preset(
         f"lam{_lam}", f"λ sweep: λ = {_lam} (CLIP weight of the memory score)", **{"agent.memory.lam": _lam}
     )
+# The budget sweep (``fasteqa ablate --suite budget``): FAST-EQA and FBE at tighter step budgets
+# than the reference's sqrt(area) x 3, where the efficiency of the exploration decides the score.
+for _f in BUDGET_SWEEP:
+    for _policy in ("fast-eqa", "fbe"):
+        register_preset(
+            f"{_policy}-budget{_f:g}", f"budget sweep: {_policy} with agent.budget_factor = {_f:g}",
+            **({"policy": "fbe"} if _policy == "fbe" else {}), **{"agent.budget_factor": _f},
+        )
 # The reference code's behaviour, point by point (agent/reference.py), and one preset per field
 # that differs from our defaults (the deviations table, ``fasteqa ablate --suite deviations``).
 register_preset("reference", "FAST-EQA's released code, point by point", **REFERENCE_OVERRIDES)

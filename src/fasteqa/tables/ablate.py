@@ -152,7 +152,7 @@ def suite_rows(
         score = std = None
         cells = [row.label, row.preset]
         if info is None:
-            cells += ["not run", NONE_TEXT, NONE_TEXT, NONE_TEXT, NONE_TEXT]
+            cells += ["not run", NONE_TEXT, NONE_TEXT, NONE_TEXT, NONE_TEXT, NONE_TEXT]
         else:
             infos.append(info)
             score, std = info.score, info.std
@@ -164,12 +164,14 @@ def suite_rows(
             )
             if n < expected:
                 text += f" (partial: {n} of {expected} episodes)"
-            steps, t = info.summary.get("normalized_steps"), info.summary.get("step_time_s")
+            s = info.summary
+            steps, first, t = s.get("normalized_steps"), s.get("first_evidence_step"), s.get("step_time_s")
             cells += [
                 text,
                 str(info.n_trials),
                 str(n),
                 NONE_TEXT if steps is None else f"{steps:.3f}",
+                NONE_TEXT if first is None else f"{first:.1f}",
                 NONE_TEXT if t is None else f"{t:.3f}",
             ]
         cells.append(NONE_TEXT if published is None else f"{published:g}")
@@ -185,6 +187,7 @@ def suite_rows(
         "trials",
         "n",
         "norm. steps",
+        "first evidence (step)",
         "step time (s)",
     ]
     header.append(f"{metric} (paper, {paper.benchmark})")

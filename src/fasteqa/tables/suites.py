@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from fasteqa.agent.reference import DEVIATIONS
+from fasteqa.agent.registry import BUDGET_SWEEP
 from fasteqa.errors import ConfigError
 from fasteqa.registry import load_plugins
 
@@ -117,4 +118,14 @@ register_suite(
         ("fbe", "fbe"),
     ],
     setting="field at the reference value",
+)
+register_suite(
+    "budget",
+    "Step budget: FAST-EQA and FBE at the reference budget sqrt(area) x 3 and tighter ones",
+    [
+        (f"{policy}, sqrt(area) x {f:g}", policy if f == 3.0 else f"{policy}-budget{f:g}")
+        for f in (*BUDGET_SWEEP, 3.0)
+        for policy in ("fast-eqa", "fbe")
+    ],
+    setting="policy, step budget",
 )
