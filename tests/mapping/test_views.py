@@ -55,3 +55,12 @@ def test_heading_gains_wrap_around():
     assert h[0] == h[5] == h[-5] == 1.0  # views whose field of view holds bearing 0, both sides
     assert h[36] == 0.0
     assert h.sum() == pytest.approx(25.0)  # 12 bearings either side, and its own
+
+
+@pytest.mark.parametrize("hfov", [0.0, 0.1, 1.0, 2.0, 6.0, 2 * math.pi, 7.0])
+def test_heading_gains_are_the_window_sums_of_the_rays(hfov):
+    rays = np.random.default_rng(0).random(72)
+    half = round(hfov / 2 / (2 * math.pi / 72))
+    expected = (np.full(72, rays.sum()) if 2 * half + 1 > 72 else
+                [sum(rays[(k + d) % 72] for d in range(-half, half + 1)) for k in range(72)])
+    assert heading_gains(rays, hfov) == pytest.approx(expected)

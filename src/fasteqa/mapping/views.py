@@ -56,10 +56,10 @@ def heading_gains(ray_gain: np.ndarray, hfov_rad: float) -> np.ndarray:
     its horizontal field of view (a circular window sum)."""
     n = len(ray_gain)
     half = int(round(hfov_rad / 2 / (2 * math.pi / n)))
-    half = min(half, n // 2)
+    if 2 * half + 1 > n:  # the view sees all round: every ray once
+        return np.full(n, ray_gain.sum())
     padded = np.concatenate([ray_gain[-half:] if half else ray_gain[:0], ray_gain, ray_gain[:half]])
-    window = np.convolve(padded, np.ones(2 * half + 1), mode="valid")
-    return window[:n] if half * 2 + 1 <= n else np.full(n, ray_gain.sum())
+    return np.convolve(padded, np.ones(2 * half + 1), mode="valid")  # n sums of 2·half + 1 rays
 
 
 def best_turn(maps: Maps2D, xy: tuple[float, float], yaw_rad: float, hfov_rad: float,
