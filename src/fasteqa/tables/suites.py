@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.reference import DEVIATIONS
 from fasteqa.agent.registry import BUDGET_SWEEP
 from fasteqa.errors import ConfigError
@@ -119,12 +120,13 @@ register_suite(
     ],
     setting="field at the reference value",
 )
+_BUDGET = AgentConfig.budget_factor  # the reference's, our default: the plain presets
 register_suite(
     "budget",
-    "Step budget: FAST-EQA and FBE at the reference budget sqrt(area) x 3 and tighter ones",
+    f"Step budget: FAST-EQA and FBE at the reference budget sqrt(area) x {_BUDGET:g} and tighter ones",
     [
-        (f"{policy}, sqrt(area) x {f:g}", policy if f == 3.0 else f"{policy}-budget{f:g}")
-        for f in (*BUDGET_SWEEP, 3.0)
+        (f"{policy}, sqrt(area) x {f:g}", policy if f == _BUDGET else f"{policy}-budget{f:g}")
+        for f in (*BUDGET_SWEEP, _BUDGET)
         for policy in ("fast-eqa", "fbe")
     ],
     setting="policy, step budget",
