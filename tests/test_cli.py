@@ -415,9 +415,9 @@ def test_choices_come_from_the_family_functions(capsys):
     names = compact_names(PRESETS.names())
     assert names.endswith(
         "k1..k6, lam0.5, lam0.6, fast-eqa-budget1.5, fbe-budget1.5, fast-eqa-budget2, fbe-budget2, "
-        "reference, dev-* (30)"
+        "reference, dev-* (29)"
     )
-    assert "reference, dev-* (30) (default:" in text
+    assert "reference, dev-* (29) (default:" in text
 
 
 def test_python_dash_m_fasteqa_is_the_command():

@@ -131,12 +131,13 @@ class AgentConfig:
     so that of two openings alike the nearer is taken first (the frontier score's distance term).
     Ours; 0: the reference score alone, which rewards distance from the places visited and has no
     travel cost."""
-    frontier_hysteresis: float = 0.2
+    frontier_hysteresis: float = 0.0
     """When no doorway is left, the frontier walked toward on the last global step stays the goal
     while it is still a frontier (a cluster within 0.6 m of it) scoring within this of the best
-    (scores are in [-1, 1]): the size and distance terms change as the map grows and the agent
-    moves, and re-ranking every step sent the agent back and forth between far frontiers. Ours;
-    0: the best-scored frontier every step (the reference)."""
+    (scores are in [-1, 1]), instead of re-ranking every step (the size and distance terms move
+    as the map grows and the agent walks). 0: off, the reference and our default: at the
+    reference budget it measured neutral on held-out houses; at two thirds of it, 0.2 answered
+    3 more of 200 held-out questions (README, "Exploration also differs")."""
     room_prior_weight: float = 2.0
     """Doorway score bonus toward relevant rooms seen from outside: + this / (1 + distance in
     metres from the opening to the nearest such sighting). 0 ranks openings by the reference

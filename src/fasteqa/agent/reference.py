@@ -39,7 +39,6 @@ DEVIATIONS: tuple[Deviation, ...] = (
     Deviation("agent.doorway_distance_weight", 0.0, "doorway-distance"),
     # frontier fallback
     Deviation("agent.frontier_fallback", "weighted", "frontier-fallback"),
-    Deviation("agent.frontier_hysteresis", 0.0, "frontier-hysteresis"),
     # room-entry heatmap
     Deviation("agent.heatmap_normalize", True, "heatmap-normalize"),
     Deviation("agent.heatmap_morph_px", 10, "heatmap-morph"),
@@ -68,9 +67,11 @@ SHARED: dict[str, Any] = {
     "agent.spin_counts_as_steps": True,
     "agent.budget_area": "bbox",
     "agent.heatmap_threshold": 0.75,
+    "agent.frontier_hysteresis": 0.0,
 }
-"""Reference behaviour that is already our default (the step accounting, the heatmap threshold):
-pinned in the preset so that it stays the reference whatever the defaults become."""
+"""Reference behaviour that is already our default (the step accounting, the heatmap threshold,
+no frontier hysteresis): pinned in the preset so that it stays the reference whatever the
+defaults become."""
 
 REFERENCE_OVERRIDES: dict[str, Any] = {**{d.field: d.reference for d in DEVIATIONS}, **SHARED}
 """The ``reference`` preset's overrides."""
