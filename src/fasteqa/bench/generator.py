@@ -54,17 +54,18 @@ def _default_factory(seed: int) -> Simulator:
 def house_seeds(first: int, houses: int, min_rooms: int = 1, scan_limit: int | None = None) -> list[int]:
     """The first ``houses`` seeds from ``first`` on whose procedural house (default house
     configuration) has at least ``min_rooms`` rooms; ConfigError when ``scan_limit`` seeds
-    (default 20 x houses + 100) hold too few."""
+    (default 20 x houses + 100) hold too few. Only the floor plans are generated (the rooms are
+    the plan's; furnishing and the navigation grid add none)."""
     if houses < 1:
         raise ConfigError(f"houses must be >= 1, got {houses}")
     if min_rooms <= 1:
         return list(range(first, first + houses))
-    from fasteqa.sim.procedural.simulator import build_house
+    from fasteqa.sim.procedural.layout import generate_house
 
     limit = scan_limit if scan_limit is not None else 20 * houses + 100
     out = []
     for seed in range(first, first + limit):
-        if len(build_house(seed, None, "primitive").rooms) >= min_rooms:
+        if len(generate_house(seed).rooms) >= min_rooms:
             out.append(seed)
             if len(out) == houses:
                 return out
