@@ -121,6 +121,11 @@ class Observation:
     def shape(self) -> tuple[int, int]:
         return int(self.depth.shape[0]), int(self.depth.shape[1])
 
+    @property
+    def hfov_rad(self) -> float:
+        """The horizontal field of view, from K and the image width."""
+        return 2.0 * math.atan2(self.depth.shape[1] / 2.0, float(self.K[0, 0]))
+
     def downsampled(self, factor: int) -> Observation:
         """Every ``factor``-th pixel (nearest neighbour, so label images stay valid); K scaled."""
         if factor <= 1:

@@ -12,7 +12,7 @@ from fasteqa.agent.registry import get_preset
 from fasteqa.perception.factory import build_perception
 from fasteqa.runner.rows import first_evidence_step
 from fasteqa.sim.procedural import ProceduralSimulator
-from fasteqa.types import Observation, Pose, Question
+from fasteqa.types import Intrinsics, Observation, Pose, Question
 
 
 @pytest.fixture(scope="module")
@@ -163,6 +163,14 @@ def test_room_goal_back_projects_the_largest_blob():
     u = np.arange(60, 80).mean()  # the blob's centroid column; one pixel is ~0.17 m at 4 m
     assert y == pytest.approx(-(u - 40) / obs.K[0, 0] * 4.0, abs=0.2)
     assert room_goal(obs, np.zeros((60, 80), np.float32), 0.5) is None
+
+
+def test_the_field_of_view_comes_from_k_and_the_width():
+    assert flat_obs(4.0).hfov_rad == pytest.approx(math.radians(120.0))  # f = (W/2) / tan(60°)
+    K = Intrinsics.from_hfov(640, 480, 90.0).K
+    obs = Observation(np.zeros((480, 640, 3), np.uint8), np.ones((480, 640), np.float32), np.eye(4), K,
+                      Pose(0.0, 0.0, 0.0))
+    assert obs.hfov_rad == pytest.approx(math.pi / 2)
 
 
 def test_obstruction_turns_on_blocked_or_blank_views():

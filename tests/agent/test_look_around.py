@@ -14,13 +14,15 @@ from fasteqa.agent.local import LocalRelevance
 from fasteqa.mapping import MappingConfig
 from fasteqa.mapping.maps import Maps2D
 from fasteqa.records import ActionKind, StepType
+from fasteqa.types import Observation, Pose
 
 
 def _ctx(explored: np.ndarray, yaw: float = 0.0):
     free = np.ones_like(explored)
     maps = Maps2D(~free, free, explored, free, free, origin=(0.0, 0.0), voxel_size_m=0.1)
     fx = 80 / math.tan(math.radians(60))  # 160 px wide, 120° field of view
-    obs = SimpleNamespace(K=np.array([[fx, 0, 80], [0, fx, 60], [0, 0, 1.0]]), depth=np.ones((120, 160)))
+    obs = Observation(np.zeros((120, 160, 3), np.uint8), np.ones((120, 160), np.float32), np.eye(4),
+                      np.array([[fx, 0, 80], [0, fx, 60], [0, 0, 1.0]]), Pose(5.0, 5.0, yaw))
     mapper = SimpleNamespace(maps=maps, config=MappingConfig())
     return SimpleNamespace(obs=obs, pose=SimpleNamespace(x=5.0, y=5.0, yaw_rad=yaw), mapper=mapper)
 

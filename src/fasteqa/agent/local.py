@@ -160,10 +160,8 @@ class LocalRelevance:
         cfg = self.config
         if cfg.look_min_gain_m2 <= 0:
             return math.radians(cfg.local_turn_deg)
-        fx, width = float(ctx.obs.K[0, 0]), ctx.obs.depth.shape[1]
-        hfov = 2.0 * math.atan(width / (2.0 * fx))
-        turn, gain = best_turn(ctx.mapper.maps, (ctx.pose.x, ctx.pose.y), ctx.pose.yaw_rad, hfov,
-                               ctx.mapper.config.explored_max_depth_m)
+        turn, gain = best_turn(ctx.mapper.maps, (ctx.pose.x, ctx.pose.y), ctx.pose.yaw_rad,
+                               ctx.obs.hfov_rad, ctx.mapper.config.explored_max_depth_m)
         return turn if gain >= cfg.look_min_gain_m2 else None
 
     def decide(self, ctx: StepContext) -> Action | None:

@@ -189,13 +189,12 @@ class EpisodeRecorder:
                 "origin": list(origin) if origin else [0.0, 0.0],
                 "cell_m": cell or 0.1,
             }
-        fx, width = float(obs.K[0, 0]), obs.rgb.shape[1]
         self.steps.append(
             {
                 **_record_dict(record),
                 "view": f"views/step_{i:04d}.jpg",
                 "view_pose": [round(obs.pose.x, 3), round(obs.pose.y, 3), round(obs.pose.yaw_rad, 4)],
-                "hfov_deg": round(math.degrees(2 * math.atan2(width / 2, fx)), 2),
+                "hfov_deg": round(math.degrees(obs.hfov_rad), 2),
                 "map": map_info,
                 "doorways": [m for m in (marker_dict(d) for d in doorways) if m],
                 "frontiers": [m for m in (marker_dict(f) for f in frontiers) if m],
