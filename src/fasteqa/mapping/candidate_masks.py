@@ -26,7 +26,7 @@ import numpy as np
 
 from fasteqa.mapping.config import MappingConfig
 from fasteqa.mapping.doorways import oriented_candidates
-from fasteqa.mapping.free_space import Box, grow_box, shift_box, union_box
+from fasteqa.mapping.free_space import Box, grow_box, intersect_box, shift_box, union_box
 
 
 def doorway_cells(config: MappingConfig) -> tuple[int, int | None, int]:
@@ -92,8 +92,8 @@ class CandidateMasks:
         # border: the windows stop there.
         whole = (0, self.shape[0], 0, self.shape[1])
         within = whole if observed is None else grow_box(observed, 1, self.shape)
-        inner = _intersect(grow_box(changed, self.margin, self.shape), within)
-        outer = _intersect(grow_box(inner, self.margin, self.shape), within)
+        inner = intersect_box(grow_box(changed, self.margin, self.shape), within)
+        outer = intersect_box(grow_box(inner, self.margin, self.shape), within)
         o0, o1, p0, p1 = outer
         gx, gy = oriented_candidates(occupied[o0:o1, p0:p1], free[o0:o1, p0:p1], self.delta, self.depth,
                                      self.min_width)
@@ -119,7 +119,3 @@ class CandidateMasks:
         self._occupied[i0:i1, j0:j1] = occ
         self._free[i0:i1, j0:j1] = fr
         return i0 + int(rows[0]), i0 + int(rows[-1]) + 1, j0 + int(cols[0]), j0 + int(cols[-1]) + 1
-
-
-def _intersect(a: Box, b: Box) -> Box:
-    return max(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), min(a[3], b[3])

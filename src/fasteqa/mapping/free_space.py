@@ -101,6 +101,11 @@ def lattice_box(bounds: np.ndarray, voxel_size_m: float) -> np.ndarray:
     return b
 
 
+def intersect_box(a: Box, b: Box) -> Box:
+    """The cells both boxes hold (empty, i1 <= i0 or j1 <= j0, when they do not overlap)."""
+    return max(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), min(a[3], b[3])
+
+
 def union_box(a: tuple[int, int, int, int] | None, b: tuple[int, int, int, int] | None):
     """Smallest box holding both (None is empty)."""
     if a is None:
