@@ -13,7 +13,13 @@ from fasteqa.mapping.clusters import (
     solid_fraction,
     solid_fractions,
 )
-from fasteqa.mapping.doorways import group_labels, sized_groups
+from fasteqa.mapping.doorways import sized_groups
+
+
+def group_labels(labels: np.ndarray) -> list[np.ndarray]:
+    """Indices of each label 0..L-1 (noise -1 left out): the one-part-at-a-time grouping."""
+    return [np.flatnonzero(labels == k) for k in range(int(labels.max(initial=-1)) + 1)
+            if (labels == k).any()]
 
 
 def nearest_to_mean_np(cells: np.ndarray, mask: np.ndarray | None) -> int:

@@ -198,21 +198,10 @@ def grid_dbscan(cells: np.ndarray, eps_cells: float, min_samples: int) -> np.nda
     return _grid_dbscan_kernel(local, disc_offsets(eps_cells), int(min_samples), int(hi[0]), int(hi[1]))
 
 
-def group_labels(labels: np.ndarray) -> list[np.ndarray]:
-    """Indices of each label 0..L-1 (noise -1 left out)."""
-    if len(labels) == 0 or labels.max() < 0:
-        return []
-    order = np.argsort(labels, kind="stable")
-    sorted_labels = labels[order]
-    starts = np.searchsorted(sorted_labels, np.arange(sorted_labels.max() + 1))
-    ends = np.append(starts[1:], len(sorted_labels))
-    return [order[s:e] for s, e in zip(starts, ends, strict=True) if e > s and sorted_labels[s] >= 0]
-
-
 def sized_groups(parts: list[tuple[np.ndarray, np.ndarray]], min_cells: int) -> tuple[np.ndarray, np.ndarray]:
     """The clusters of at least ``min_cells`` cells of each (cells (N, 2), DBSCAN labels (N,)) of
     ``parts``, biggest first, equal sizes in part order then label order (as a stable sort by size
-    of the ``group_labels`` groups of each part in turn), each one's cells in their order:
+    of the groups of each part's labels 0, 1, ... in turn), each one's cells in their order:
     (cells (M, 2) int64, one cluster after the other, starts (K + 1,) int64: cluster k is
     ``cells[starts[k]:starts[k + 1]]``)."""
     cells, group, sizes = [], [], []
