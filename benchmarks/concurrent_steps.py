@@ -1,7 +1,7 @@
 """Model time of an agent step: the per-step requests concurrent vs one after another.
 
 Per step the agent sends room classification, target relevance and question relevance, three
-independent requests (``fasteqa.perception.concurrent.sense_view``). This benchmark serves them
+independent requests (``fasteqa.perception.shared.concurrent.sense_view``). This benchmark serves them
 from a local OpenAI-compatible server that answers every request after a fixed delay, and times
 the step's model calls on real procedural views with ``perception.openai.max_concurrency`` 1
 (sequential) and the default (concurrent). Room classification and question relevance go to the
@@ -25,9 +25,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from fasteqa.perception.base import Perception  # noqa: E402
-from fasteqa.perception.concurrent import sense_view  # noqa: E402
-from fasteqa.perception.openai_api import OpenAIBackend, OpenAIConfig  # noqa: E402
-from fasteqa.perception.semantic import SemanticBackend  # noqa: E402
+from fasteqa.perception.openai.backend import OpenAIBackend, OpenAIConfig  # noqa: E402
+from fasteqa.perception.semantic.backend import SemanticBackend  # noqa: E402
+from fasteqa.perception.shared.concurrent import sense_view  # noqa: E402
 from fasteqa.sim.procedural import ProceduralSimulator  # noqa: E402
 
 VOCAB = ("kitchen", "bedroom", "living room", "bathroom", "hallway")

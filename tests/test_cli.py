@@ -370,13 +370,13 @@ def test_log_level_and_run_log(tmp_path, capsys, monkeypatch):
     resolve = commands.resolve_config
 
     def resolve_and_log(args):
-        logging.getLogger("fasteqa.perception.openai_api").debug("openai reasoner: 12+3 tokens")
+        logging.getLogger("fasteqa.perception.openai.backend").debug("openai reasoner: 12+3 tokens")
         return resolve(args)
 
     monkeypatch.setattr(commands, "resolve_config", resolve_and_log)
     assert main(["--log-level", "debug", *argv, "--out", str(tmp_path / "debug")]) == 0
     err = capsys.readouterr().err
-    assert "debug fasteqa.perception.openai_api: openai reasoner: 12+3 tokens" in err
+    assert "debug fasteqa.perception.openai.backend: openai reasoner: 12+3 tokens" in err
     assert "info fasteqa.progress: run [1/1] question: " in err
     text = (tmp_path / "debug" / "run.log").read_text()
     assert "DEBUG fasteqa.progress" not in text and "INFO fasteqa.progress: run [1/1]" in text

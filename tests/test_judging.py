@@ -148,7 +148,7 @@ def test_fasteqa_judge_changes_only_the_scores(run, server, tmp_path, capsys):
     # Every open row was scored with the OpenEQA prompt; its requests carried that prompt.
     asked = judge_requests(server)[n_before:]
     assert asked and all("Reply with the number alone." in a for a in asked)
-    from fasteqa.perception.prompts import load
+    from fasteqa.perception.shared.prompts import load
 
     sha = hashlib.sha256(load("judge_openeqa").encode()).hexdigest()
     for r in after_rows:

@@ -13,7 +13,7 @@ from fasteqa.errors import ConfigError
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.config import NoiseConfig
 from fasteqa.perception.factory import build_perception
-from fasteqa.perception.semantic import SemanticBackend
+from fasteqa.perception.semantic.backend import SemanticBackend
 from fasteqa.runner.jobs import EpisodeJob, trial_seed
 from fasteqa.runner.trials import trial_start
 from fasteqa.runner.worker import release_cached, run_episode

@@ -19,7 +19,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from fasteqa.perception.lexical import LexicalParser
+from fasteqa.perception.lexical.parser import LexicalParser
 
 
 def _hm_eqa(path: Path) -> list[tuple[str, list[str] | None]]:

@@ -151,7 +151,7 @@ def run_config(
     sim = simulator or SimulatorChoice()
     sha, path = rundir.benchmark_identity(benchmark, questions)
     try:
-        from fasteqa.perception.prompt_sets import PromptSet
+        from fasteqa.perception.shared.prompt_sets import PromptSet
 
         hashes: dict[str, str] | None = PromptSet(config.perception.prompt_set).hashes()
     except ImportError:

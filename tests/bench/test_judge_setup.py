@@ -9,8 +9,8 @@ import pytest
 from fasteqa.bench.judge import Scorer, load_judge_prompt, setup_judge
 from fasteqa.bench.metrics import judge_summary, open_metric_label, summarize
 from fasteqa.errors import ConfigError
-from fasteqa.perception import prompts
-from fasteqa.perception.lexical_judge import LexicalJudge
+from fasteqa.perception.lexical.judge import LexicalJudge
+from fasteqa.perception.shared import prompts
 
 
 class TemplateJudge:

@@ -8,8 +8,8 @@ import time
 import pytest
 
 from fasteqa.errors import ModelResponseError
-from fasteqa.perception.openai_api import OpenAIBackend
-from fasteqa.perception.openai_chat import ChatClient, OpenAIConfig
+from fasteqa.perception.openai.backend import OpenAIBackend
+from fasteqa.perception.openai.chat import ChatClient, OpenAIConfig
 
 MESSAGES = [{"role": "user", "content": "Say something."}]
 

@@ -19,7 +19,7 @@ from fasteqa.config import FastEQAConfig  # noqa: E402
 from fasteqa.errors import ConfigError  # noqa: E402
 from fasteqa.perception.check import check_perception, synthetic_observations, synthetic_scene  # noqa: E402
 from fasteqa.perception.factory import build_perception  # noqa: E402
-from fasteqa.perception.semantic import SemanticBackend  # noqa: E402
+from fasteqa.perception.semantic.backend import SemanticBackend  # noqa: E402
 
 KEY_ENV = "FASTEQA_TEST_CAPTION_KEY"
 KEY = "sk-caption-test-secret"

@@ -15,9 +15,9 @@ from fasteqa.perception.base import ROLES
 from fasteqa.perception.check import PerceptionContractError, check_perception, claimed_roles
 from fasteqa.perception.config import PerceptionConfig
 from fasteqa.perception.factory import build_perception
-from fasteqa.perception.lexical import LexicalParser
+from fasteqa.perception.lexical.parser import LexicalParser
 from fasteqa.perception.registry import BACKENDS, backends_for_role, register_backend
-from fasteqa.perception.semantic import SemanticBackend
+from fasteqa.perception.semantic.backend import SemanticBackend
 from fasteqa.types import ParsedQuestion, Target
 
 

@@ -17,8 +17,8 @@ from fake_openai_server import FakeChatServer, Reply  # noqa: E402
 from fasteqa.errors import ConfigError, ModelResponseError  # noqa: E402
 from fasteqa.perception.base import Perception  # noqa: E402
 from fasteqa.perception.cache import ResponseCache  # noqa: E402
-from fasteqa.perception.concurrent import sense_view  # noqa: E402
-from fasteqa.perception.openai_api import OpenAIBackend, OpenAIConfig  # noqa: E402
+from fasteqa.perception.openai.backend import OpenAIBackend, OpenAIConfig  # noqa: E402
+from fasteqa.perception.shared.concurrent import sense_view  # noqa: E402
 from fasteqa.types import Observation, Pose  # noqa: E402
 
 KEY_ENV = "FASTEQA_TEST_OPENAI_KEY"

@@ -14,7 +14,7 @@ from fake_openai_server import FakeChatServer, Reply  # noqa: E402
 from fasteqa.config import FastEQAConfig  # noqa: E402
 from fasteqa.errors import ConfigError, ModelResponseError  # noqa: E402
 from fasteqa.perception.factory import build_perception  # noqa: E402
-from fasteqa.perception.openai_api import OpenAIConfig  # noqa: E402
+from fasteqa.perception.openai.backend import OpenAIConfig  # noqa: E402
 
 KEY_ENV = "FASTEQA_TEST_OPENAI_KEY"
 JUDGE_KEY_ENV = "FASTEQA_TEST_JUDGE_KEY"

@@ -12,9 +12,9 @@ from fasteqa.errors import ConfigError
 from fasteqa.perception import build_perception
 from fasteqa.perception.base import ROLES, Perception
 from fasteqa.perception.config import NoiseConfig, PerceptionConfig, SemanticConfig
-from fasteqa.perception.lexical import LexicalParser
-from fasteqa.perception.lexical_judge import LexicalJudge
-from fasteqa.perception.semantic import SemanticBackend
+from fasteqa.perception.lexical.judge import LexicalJudge
+from fasteqa.perception.lexical.parser import LexicalParser
+from fasteqa.perception.semantic.backend import SemanticBackend
 
 
 def test_default_bundle_is_semantic_and_works_end_to_end():
@@ -86,7 +86,7 @@ def test_build_rejects_other_objects():
 
 
 def test_openai_backend_is_built_lazily_and_shared(tmp_path):
-    openai_api = pytest.importorskip("fasteqa.perception.openai_api")
+    openai_api = pytest.importorskip("fasteqa.perception.openai.backend")
     cfg = PerceptionConfig(
         parser="openai",
         reasoner="openai",
@@ -139,7 +139,7 @@ def test_round_trip_through_the_top_level_config():
 
 
 def test_hf_backend_needs_its_settings():
-    hf = pytest.importorskip("fasteqa.perception.hf")
+    hf = pytest.importorskip("fasteqa.perception.hf.backend")
     cfg = PerceptionConfig(target_relevance="hf")
     assert cfg.hf is None  # HFConfig has no usable defaults
     with pytest.raises(ConfigError, match="needs its settings"):
@@ -149,7 +149,7 @@ def test_hf_backend_needs_its_settings():
 
 
 def test_model_settings_use_the_perception_room_vocabulary():
-    pytest.importorskip("fasteqa.perception.openai_api")
+    pytest.importorskip("fasteqa.perception.openai.backend")
     rooms = ("kitchen", "music room")
     cfg = PerceptionConfig(room_vocabulary=rooms, openai={"model": "tiny", "room_vocabulary": ["attic"]})
     assert cfg.openai.room_vocabulary == rooms

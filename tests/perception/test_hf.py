@@ -24,7 +24,7 @@ from fasteqa.perception.base import (
     TargetRelevance,
 )
 from fasteqa.perception.cache import ResponseCache
-from fasteqa.perception.hf import HFBackend, HFConfig
+from fasteqa.perception.hf.backend import HFBackend, HFConfig
 from fasteqa.records import MemoryItem
 from fasteqa.types import Observation, ParsedQuestion, Pose, Question, Target
 
@@ -249,7 +249,7 @@ def test_siglip_patch_path_equals_pooling_head_on_one_token(models):
     enc = b._model("dual", "clip_model")
     head = enc.model.vision_model.head
     x = torch.randn(1, 1, 32)
-    from fasteqa.perception.hf_models import siglip_head_per_token
+    from fasteqa.perception.hf.models import siglip_head_per_token
 
     with torch.no_grad():
         np.testing.assert_allclose(
@@ -274,7 +274,7 @@ def test_vlm_p_yes_matches_manual_softmax(models):
     gen = b._model("vlm", "vlm_model")
     yes, no = gen.token_ids(["Yes", "yes", "YES"]), gen.token_ids(["No", "no", "NO"])
     assert yes == [WORDS.index("Yes"), WORDS.index("yes")] and no == [WORDS.index("No"), WORDS.index("no")]
-    from fasteqa.perception import prompts
+    from fasteqa.perception.shared import prompts
 
     text = (
         "USER: <image>\n"
@@ -327,7 +327,7 @@ def test_reasoner_stop_and_answer(models):
 def test_answer_without_cot_is_the_most_likely_letter(models):
     b = make(models)
     a = b.answer(QUESTION, PARSED, MEMORY[:1], chain_of_thought=False)
-    from fasteqa.perception import prompts
+    from fasteqa.perception.shared import prompts
 
     fields = prompts.reasoner_fields(QUESTION, PARSED, MEMORY[:1])
     text = "USER: <image>\n" + prompts.render("answer_no_cot", **fields) + "\nASSISTANT: Answer:"
@@ -356,7 +356,7 @@ def test_cache_serves_reruns(models, tmp_path):
 
 
 def test_captioner_generates_from_the_caption_prompt_and_is_cached(models, tmp_path):
-    from fasteqa.perception import prompts
+    from fasteqa.perception.shared import prompts
 
     b = make(models, cache=ResponseCache(tmp_path / "c"), caption_model=models["llava"], vlm_model=None)
     text = b.caption(obs(6))
@@ -371,7 +371,7 @@ def test_captioner_generates_from_the_caption_prompt_and_is_cached(models, tmp_p
 
 
 def test_dtype_option(models):
-    from fasteqa.perception.hf_models import resolve_device_dtype
+    from fasteqa.perception.hf.models import resolve_device_dtype
 
     assert resolve_device_dtype("cpu", "auto") == ("cpu", torch.float32)
     b = make(models, dtype="bfloat16")

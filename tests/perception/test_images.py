@@ -10,7 +10,7 @@ import pytest
 from PIL import Image
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception.images import data_url, image_hash, resize_max_side
+from fasteqa.perception.shared.images import data_url, image_hash, resize_max_side
 
 
 def _rgb(h=480, w=640, seed=0):

@@ -13,8 +13,8 @@ import pytest
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import QuestionParser
-from fasteqa.perception.lexical import LexicalParser, Lexicon, classify_question, numbers_in, states_in
-from fasteqa.perception.lexical_judge import LexicalJudge
+from fasteqa.perception.lexical.judge import LexicalJudge
+from fasteqa.perception.lexical.parser import LexicalParser, Lexicon, classify_question, numbers_in, states_in
 from fasteqa.perception.vocabulary import plural
 from fasteqa.types import Target
 

@@ -6,7 +6,7 @@ import pytest
 
 from fasteqa.errors import DataFormatError
 from fasteqa.perception import vocabulary as V
-from fasteqa.perception.lexical import LexicalParser
+from fasteqa.perception.lexical.parser import LexicalParser
 from fasteqa.perception.object_rooms import check_table, likely_rooms, object_rooms
 from fasteqa.types import ROOM_TYPES
 

@@ -21,8 +21,8 @@ from PIL import Image  # noqa: E402
 from fasteqa.errors import ConfigError, ModelResponseError  # noqa: E402
 from fasteqa.perception.base import QuestionParser, QuestionRelevance, Reasoner, RoomClassifier  # noqa: E402
 from fasteqa.perception.cache import ResponseCache  # noqa: E402
-from fasteqa.perception.openai_api import OpenAIBackend, OpenAIConfig  # noqa: E402
-from fasteqa.perception.prompts import yes_probability  # noqa: E402
+from fasteqa.perception.openai.backend import OpenAIBackend, OpenAIConfig  # noqa: E402
+from fasteqa.perception.shared.prompts import yes_probability  # noqa: E402
 from fasteqa.records import MemoryItem  # noqa: E402
 from fasteqa.types import Observation, ParsedQuestion, Pose, Question, Target  # noqa: E402
 
@@ -269,7 +269,7 @@ def test_malformed_json_twice_falls_back_to_lexical(server):
 
 
 def test_real_lexical_fallback(server):
-    lexical = pytest.importorskip("fasteqa.perception.lexical")
+    lexical = pytest.importorskip("fasteqa.perception.lexical.parser")
     server.push(Reply("I'm sorry, but I can't help with that."))
     b = OpenAIBackend(OpenAIConfig(model="m", base_url=server.url, api_key_env=KEY_ENV))
     parsed = b.parse("Where is the microwave?")

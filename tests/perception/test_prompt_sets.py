@@ -11,9 +11,9 @@ import pytest
 from fasteqa.config import FastEQAConfig
 from fasteqa.errors import ConfigError
 from fasteqa.evaluate import run_config
-from fasteqa.perception import prompts
 from fasteqa.perception.config import PerceptionConfig
-from fasteqa.perception.prompt_sets import PROMPT_SETS, PromptSet, is_multi_target_comparison
+from fasteqa.perception.shared import prompts
+from fasteqa.perception.shared.prompt_sets import PROMPT_SETS, PromptSet, is_multi_target_comparison
 from fasteqa.records import MemoryItem
 from fasteqa.types import QUESTION_TYPES, ROOM_TYPES, Observation, ParsedQuestion, Pose, Question, Target
 
@@ -152,7 +152,7 @@ def test_run_config_records_the_hashes_of_the_selected_set():
 def test_hf_backend_uses_the_configured_set():
     import pickle
 
-    from fasteqa.perception.hf import HFBackend, HFConfig
+    from fasteqa.perception.hf.backend import HFBackend, HFConfig
 
     config = PerceptionConfig(prompt_set="reference")
     backend = HFBackend.from_config(config, settings=HFConfig(vlm_model="tiny-vlm"))

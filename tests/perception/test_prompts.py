@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception import prompts
+from fasteqa.perception.shared import prompts
 from fasteqa.records import MemoryItem
 from fasteqa.types import QUESTION_TYPES, Observation, ParsedQuestion, Pose, Question, Target
 
@@ -92,7 +92,7 @@ def test_prompt_content_requirements():
 
 
 def test_prompt_hashes():
-    from fasteqa.perception.prompt_sets import PromptSet
+    from fasteqa.perception.shared.prompt_sets import PromptSet
 
     hashes = PromptSet("default").hashes()
     assert set(hashes) == set(prompts.template_names())

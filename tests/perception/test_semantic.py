@@ -17,7 +17,7 @@ from fasteqa.perception.base import (
     TargetRelevance,
 )
 from fasteqa.perception.config import NoiseConfig, SemanticConfig
-from fasteqa.perception.semantic import SemanticBackend
+from fasteqa.perception.semantic.backend import SemanticBackend
 from fasteqa.types import ObjectInfo, Observation, Question
 
 

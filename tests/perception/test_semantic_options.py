@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from semantic_fixtures import memory, scene, spread, view
 
-from fasteqa.perception.semantic import SemanticBackend
+from fasteqa.perception.semantic.backend import SemanticBackend
 from fasteqa.types import Question
 
 

@@ -405,7 +405,7 @@ def test_before_reset(fake, hm3d_root):
 
 
 def test_semantic_backend_reads_habitat_labels(sim):
-    semantic = pytest.importorskip("fasteqa.perception.semantic")
+    semantic = pytest.importorskip("fasteqa.perception.semantic.backend")
     backend = semantic.SemanticBackend()
     backend.bind_scene(sim.metadata)
     obs = sim.reset(Pose(5.5, 1.5, math.pi / 2 - 0.3))  # room B: the bed and its walls in view

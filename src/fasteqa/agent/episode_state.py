@@ -20,7 +20,7 @@ from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
-from fasteqa.perception.concurrent import sense_view
+from fasteqa.perception.shared.concurrent import sense_view
 from fasteqa.records import STAGES, ActionKind, EpisodeResult, StepRecord, StepType, counts_toward_budget
 from fasteqa.sim.base import Simulator
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion

@@ -24,7 +24,7 @@ def parse_question(
     try:
         parsed = parser.parse(question.question, question.choices)
     except ModelResponseError as e:
-        from fasteqa.perception.lexical import ParserFallback
+        from fasteqa.perception.lexical.parser import ParserFallback
 
         log.warning("question parser failed (%s); using the lexical parser", e)
         parsed = ParserFallback(room_vocabulary=room_vocabulary).parse(question.question, question.choices)

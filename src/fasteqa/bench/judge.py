@@ -57,7 +57,7 @@ class JudgePrompt:
 
 def check_judge_prompt(text: str, where: str) -> None:
     """ConfigError naming the missing and unknown placeholders of a judge prompt template."""
-    from fasteqa.perception.prompts import placeholders
+    from fasteqa.perception.shared.prompts import placeholders
 
     names = placeholders(text)
     missing = [n for n in REQUIRED_PLACEHOLDERS if n not in names]
@@ -71,7 +71,7 @@ def check_judge_prompt(text: str, where: str) -> None:
 
 def load_judge_prompt(spec: str | Path) -> JudgePrompt:
     """``default`` / ``openeqa`` (packaged) or a template file, its placeholders checked."""
-    from fasteqa.perception import prompts
+    from fasteqa.perception.shared import prompts
 
     if str(spec) in PACKAGED_PROMPTS:
         return JudgePrompt(str(spec), prompts.load(PACKAGED_PROMPTS[str(spec)]))

@@ -2,7 +2,7 @@
 
 The backends, the roles each can serve and their settings classes come from
 ``perception.registry.BACKENDS``. The ``openai`` and ``hf`` settings are defined next to their
-backends (``openai_api.OpenAIConfig``, ``hf.HFConfig``) and imported lazily through the registry,
+backends (``openai.config.OpenAIConfig``, ``hf.backend.HFConfig``) and imported lazily through the registry,
 so that building a ``PerceptionConfig`` never imports a model library.
 """
 
@@ -16,8 +16,8 @@ from typing import Any
 from fasteqa.config import build_checked, check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES
-from fasteqa.perception.prompt_sets import check_prompt_set
 from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
+from fasteqa.perception.shared.prompt_sets import check_prompt_set
 
 
 def __getattr__(name: str) -> Any:
@@ -138,17 +138,17 @@ class PerceptionConfig:
     room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
     """Room types R is drawn from and the room classifier names."""
     prompt_set: str = "default"
-    """Wording of the model backends' prompts (``prompt_sets.PROMPT_SETS``): ``default`` (ours) or
+    """Wording of the model backends' prompts (``shared.prompt_sets.PROMPT_SETS``): ``default`` (ours) or
     ``reference`` (written after the paper and its code: five parser examples, room guessing)."""
     semantic: SemanticConfig = field(default_factory=SemanticConfig)
     """Settings of the semantic backend."""
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     """Perception noise of the semantic backend."""
     openai: Any = _lazy("openai")
-    """Settings of the ``openai`` backend (``openai_api.OpenAIConfig``); its ``room_vocabulary`` is
+    """Settings of the ``openai`` backend (``openai.config.OpenAIConfig``); its ``room_vocabulary`` is
     kept equal to ``perception.room_vocabulary``."""
     hf: Any = _lazy("hf")
-    """Settings of the ``hf`` backend (``hf.HFConfig``); None until a model is named. Its
+    """Settings of the ``hf`` backend (``hf.backend.HFConfig``); None until a model is named. Its
     ``room_vocabulary`` is kept equal to ``perception.room_vocabulary``."""
     cache_dir: str | None = None
     """Directory of the on-disk model response cache; None = no cache."""

@@ -65,7 +65,7 @@ def build_backend(name: str, config: PerceptionConfig) -> object:
         from fasteqa.perception.cache import ResponseCache
 
         cache = ResponseCache(Path(config.cache_dir) / name)
-    from fasteqa.perception.lexical import LexicalParser
+    from fasteqa.perception.lexical.parser import LexicalParser
 
     return cls.from_config(
         config, settings=settings, cache=cache, fallback_parser=LexicalParser(config.room_vocabulary)

@@ -111,7 +111,7 @@ def settings_class(name: str) -> type | None:
 
 register_backend(
     "semantic",
-    "fasteqa.perception.semantic:SemanticBackend",
+    "fasteqa.perception.semantic.backend:SemanticBackend",
     ROLES,
     "fasteqa.perception.config:SemanticConfig",
     "ground truth from the simulator's label images (no model): an oracle",
@@ -119,22 +119,22 @@ register_backend(
 )
 register_backend(
     "lexical",
-    "fasteqa.perception.lexical:LexicalParser",
+    "fasteqa.perception.lexical.parser:LexicalParser",
     ("parser", "judge"),
     None,
     "vocabulary look-up parser and judge (no model)",
 )
 register_backend(
     "openai",
-    "fasteqa.perception.openai_api:OpenAIBackend",
+    "fasteqa.perception.openai.backend:OpenAIBackend",
     ROLES,  # target_relevance and room_heatmap only from captions (OpenAIConfig.servable_roles)
-    "fasteqa.perception.openai_api:OpenAIConfig",
+    "fasteqa.perception.openai.config:OpenAIConfig",
     "any OpenAI-compatible chat-completions server (extra: openai)",
     cached=True,
 )
 register_backend(
     "hf",
-    "fasteqa.perception.hf:HFBackend",
+    "fasteqa.perception.hf.backend:HFBackend",
     (
         "parser",
         "captioner",
@@ -144,7 +144,7 @@ register_backend(
         "room_heatmap",
         "reasoner",
     ),
-    "fasteqa.perception.hf:HFConfig",
+    "fasteqa.perception.hf.backend:HFConfig",
     "local Hugging Face models (extra: hf)",
     cached=True,
 )

@@ -49,7 +49,7 @@ def hf_resources(config: Any, opts: Any) -> tuple[float, str | None]:
     settings = getattr(perception, "hf", None)
     if not roles or settings is None:
         return 0.0, None
-    from fasteqa.perception.hf_models import models_for_roles, wants_gpu
+    from fasteqa.perception.hf.models import models_for_roles, wants_gpu
 
     models = ", ".join(models_for_roles(settings, roles)) or "(none named)"
     gpu = wants_gpu(settings)
@@ -86,7 +86,7 @@ def preflight(config: Any) -> None:
 def _preflight_endpoint(settings: Any, roles: list[str]) -> None:
     import dataclasses as dc
 
-    from fasteqa.perception.openai_chat import ChatClient
+    from fasteqa.perception.openai.chat import ChatClient
 
     names = ", ".join(roles)
     if settings.base_url is None and not os.environ.get(settings.api_key_env):

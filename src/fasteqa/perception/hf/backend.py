@@ -11,7 +11,7 @@ Roles and how each score is made comparable with a probability:
   Each target competes only with the negatives, not with the other targets. Text embeddings are
   batched and memoised (targets repeat every step).
 - room_heatmap (``heatmap_model``, default ``clip_model``): cosine between the room text and each
-  patch embedding (``hf_models.DualEncoder.patch_embeds``), bilinearly upsampled to (H, W) and
+  patch embedding (``models.DualEncoder.patch_embeds``), bilinearly upsampled to (H, W) and
   mapped to [0, 1] by min-max over the image (``heatmap_normalize="minmax"``: a relative map, the
   room classifier already decided the room is in view) or by SigLIP's sigmoid (``"sigmoid"``).
 - question_relevance, room_classifier and reasoner (``vlm_model``, an image-text-to-text VLM):
@@ -39,12 +39,12 @@ import numpy as np
 
 from fasteqa.config import check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
-from fasteqa.perception import prompts
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection, Usage
 from fasteqa.perception.cache import ResponseCache
-from fasteqa.perception.images import image_hash
-from fasteqa.perception.lexical import ParserFallback
-from fasteqa.perception.prompt_sets import PromptSet
+from fasteqa.perception.lexical.parser import ParserFallback
+from fasteqa.perception.shared import prompts
+from fasteqa.perception.shared.images import image_hash
+from fasteqa.perception.shared.prompt_sets import PromptSet
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import CHOICE_LETTERS, EpisodeTask, Observation, ParsedQuestion
 
@@ -184,7 +184,7 @@ class HFBackend:
     # ------------------------------------------------------------------ lazy models
 
     def _model(self, kind: str, field: str):
-        from fasteqa.perception import hf_models
+        from fasteqa.perception.hf import models as hf_models
 
         fallback = {"heatmap_model": self.config.clip_model, "caption_model": self.config.vlm_model}
         name = getattr(self.config, field) or fallback.get(field)
@@ -285,7 +285,7 @@ class HFBackend:
 
     def heatmap(self, obs: Observation, room: str) -> np.ndarray:
         """(H, W) float32 in [0, 1]: patch-text similarity to the room, upsampled."""
-        from fasteqa.perception.hf_models import import_hf
+        from fasteqa.perception.hf.models import import_hf
 
         torch, _ = import_hf()
         enc = self._model("dual", "heatmap_model")

@@ -44,14 +44,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fasteqa.errors import ConfigError, ModelResponseError
-from fasteqa.perception import prompts
 from fasteqa.perception.base import Captioner, RoomDetection
 from fasteqa.perception.cache import ResponseCache
-from fasteqa.perception.captions import CaptionSource, text_prompt, view_descriptions
-from fasteqa.perception.lexical import ParserFallback
-from fasteqa.perception.lexicon import yes_no
-from fasteqa.perception.openai_chat import BODY_FAILURES, ChatClient, ChatReply, OpenAIConfig
-from fasteqa.perception.prompt_sets import PromptSet
+from fasteqa.perception.lexical.lexicon import yes_no
+from fasteqa.perception.lexical.parser import ParserFallback
+from fasteqa.perception.openai.chat import BODY_FAILURES, ChatClient, ChatReply, OpenAIConfig
+from fasteqa.perception.shared import prompts
+from fasteqa.perception.shared.captions import CaptionSource, text_prompt, view_descriptions
+from fasteqa.perception.shared.prompt_sets import PromptSet
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
 
@@ -95,9 +95,9 @@ class OpenAIBackend(ChatClient):
     def for_role(self, role: str) -> object:
         """The object serving ``role``: this backend, or for a role with endpoint overrides
         (``OpenAIConfig.roles``) a separate backend with its own client (made once); for target
-        relevance and the room heatmap of a text-only endpoint, ``openai_text.CaptionRelevance``."""
+        relevance and the room heatmap of a text-only endpoint, ``text.CaptionRelevance``."""
         if role in ("target_relevance", "room_heatmap"):
-            from fasteqa.perception.openai_text import CaptionRelevance
+            from fasteqa.perception.openai.text import CaptionRelevance
 
             relevance = self.__dict__.setdefault("_relevance", {})
             if role not in relevance:

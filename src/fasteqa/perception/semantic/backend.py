@@ -4,7 +4,7 @@ It reads ``Observation.instance`` (object id per pixel) and ``Observation.room``
 and looks the ids up in the object and room tables of the scene it was bound to
 (``bind_scene(metadata)``). It serves every role:
 
-- parser: the lexical parser (``lexical.LexicalParser``);
+- parser: the lexical parser (``lexical.parser.LexicalParser``);
 - room classifier: room types in view, confidence = share of the view the room covers;
 - target relevance: ``s = 1 - exp(-f / f0)`` with f the share of the view covered by objects whose
   category matches the target (synonyms and broader/narrower categories, see
@@ -21,10 +21,10 @@ and looks the ids up in the object and room tables of the scene it was bound to
   an oracle, like every role of this backend);
 - room heatmap: 1 inside the pixels of a room of that name or type, Gaussian-smoothed at the
   borders, 0 elsewhere;
-- reasoner: ``semantic_reasoner.SemanticReasoner``: answers only from the objects visible in the
+- reasoner: ``reasoner.SemanticReasoner``: answers only from the objects visible in the
   memory views, never from the full object table.
 
-Scene tables, per-view pixel counts and the evidence of several views live in ``semantic_scene``.
+Scene tables, per-view pixel counts and the evidence of several views live in ``scene``.
 Optional perception noise (missed objects, confused labels) is applied to every view
 (``noise.PerceptionNoise``).
 """
@@ -42,9 +42,9 @@ from fasteqa.errors import ConfigError
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection
 from fasteqa.perception.config import NoiseConfig, SemanticConfig
-from fasteqa.perception.lexical import LexicalParser
-from fasteqa.perception.semantic_reasoner import SemanticReasoner
-from fasteqa.perception.semantic_scene import SceneBinding, SceneState, ViewFacts, norm, saturate
+from fasteqa.perception.lexical.parser import LexicalParser
+from fasteqa.perception.semantic.reasoner import SemanticReasoner
+from fasteqa.perception.semantic.scene import SceneBinding, SceneState, ViewFacts, norm, saturate
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, RoomInfo, SceneMetadata, Target
 

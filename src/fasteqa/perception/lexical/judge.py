@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from fasteqa.perception import vocabulary as V
-from fasteqa.perception.lexicon import Lexicon, numbers_in, states_in, tokenize, yes_no
+from fasteqa.perception.lexical.lexicon import Lexicon, numbers_in, states_in, tokenize, yes_no
 
 _FILLER = frozenset(
     [

@@ -7,7 +7,7 @@ the reasoner, so success measures exploration and memory.
 
 Multiple choice: every choice is scored against the evidence by question type and the best wins
 (ties: the earlier choice); when the choices offer objects to look at ("Which lamp is on?"), each
-is scored by what the memory shows of it (``semantic_options``). Without usable evidence the
+is scored by what the memory shows of it (``options``). Without usable evidence the
 answer is the least-committal choice (a "no"/"none"/"nothing" choice if there is one, else the
 first real choice), deterministically.
 Open questions get a short phrase. The reasoning text lists the views checked and what was seen.
@@ -21,9 +21,9 @@ from collections.abc import Sequence
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.config import SemanticConfig
-from fasteqa.perception.lexicon import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
-from fasteqa.perception.semantic_options import answer_options
-from fasteqa.perception.semantic_scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
+from fasteqa.perception.lexical.lexicon import is_placeholder_choice, numbers_in, states_in, tokenize, yes_no
+from fasteqa.perception.semantic.options import answer_options
+from fasteqa.perception.semantic.scene import Evidence, SceneBinding, SceneState, Sighting, Verdict
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import EpisodeTask, Observation, ParsedQuestion, RoomInfo, Target, choice_letter
 

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Captioner
-from fasteqa.perception.prompts import kept_for
+from fasteqa.perception.shared.prompts import kept_for
 from fasteqa.records import MemoryItem
 from fasteqa.types import Observation, ParsedQuestion
 

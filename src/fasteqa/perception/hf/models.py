@@ -1,5 +1,5 @@
 """Thin runners around Hugging Face models for the ``hf`` backend (torch and transformers are
-imported lazily; see ``fasteqa.perception.hf`` for the roles and the normalisation choices).
+imported lazily; see ``fasteqa.perception.hf.backend`` for the roles and the normalisation choices).
 
 - ``DualEncoder``: CLIP or SigLIP: unit-norm image / text / patch embeddings and the model's
   logit scale (and bias, SigLIP). Images are squashed to the model's square input size, so the
@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from fasteqa.errors import BackendNotInstalled, ConfigError
-from fasteqa.perception.images import resize_max_side, to_pil
+from fasteqa.perception.shared.images import resize_max_side, to_pil
 
 
 def import_hf():

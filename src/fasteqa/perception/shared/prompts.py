@@ -20,7 +20,7 @@ from functools import cache
 from importlib import resources
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception.lexicon import yes_no
+from fasteqa.perception.lexical.lexicon import yes_no
 from fasteqa.records import MemoryItem
 from fasteqa.types import (
     CHOICE_LETTERS,

@@ -15,9 +15,9 @@ import numpy as np
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.config import NoiseConfig
-from fasteqa.perception.lexical import LexicalParser
-from fasteqa.perception.lexicon import tokenize
-from fasteqa.perception.noise import PerceptionNoise, view_key
+from fasteqa.perception.lexical.lexicon import tokenize
+from fasteqa.perception.lexical.parser import LexicalParser
+from fasteqa.perception.semantic.noise import PerceptionNoise, view_key
 from fasteqa.types import ObjectInfo, Observation, RoomInfo, SceneMetadata, Target
 
 

@@ -20,7 +20,7 @@ from functools import cache
 from importlib import resources
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception import prompts
+from fasteqa.perception.shared import prompts
 from fasteqa.records import MemoryItem
 from fasteqa.types import EpisodeTask, ParsedQuestion
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-from fasteqa.perception.lexicon import Lexicon, states_in, tokenize
-from fasteqa.perception.semantic_scene import Evidence, Sighting, Verdict, norm
+from fasteqa.perception.lexical.lexicon import Lexicon, states_in, tokenize
+from fasteqa.perception.semantic.scene import Evidence, Sighting, Verdict, norm
 from fasteqa.types import ObjectInfo, ParsedQuestion, Target
 
 _SUPERLATIVE = re.compile(r"\b(biggest|largest|smallest|tallest|shortest|widest|longest)\b")

@@ -1,6 +1,6 @@
 """Chat completions for the ``openai`` backend: its settings (``OpenAIConfig``), what is kept of a
 reply (``ChatReply``) and the transport (``ChatClient``: the client, the response cache, usage, the
-fallbacks after a 400). The roles built on it are in ``openai_api``; the contract at the boundary
+fallbacks after a 400). The roles built on it are in ``backend``; the contract at the boundary
 is documented there.
 """
 
@@ -21,13 +21,13 @@ import numpy as np
 from fasteqa.errors import BackendNotInstalled, ConfigError, ModelResponseError
 from fasteqa.perception.base import Usage
 from fasteqa.perception.cache import ResponseCache
-from fasteqa.perception.images import data_url, image_hash, resize_max_side
-from fasteqa.perception.openai_config import (  # noqa: F401  (re-exported)
+from fasteqa.perception.openai.config import (  # noqa: F401  (re-exported)
     BODY_FAILURES,
     ENDPOINT_KEYS,
     ENDPOINT_ROLES,
     OpenAIConfig,
 )
+from fasteqa.perception.shared.images import data_url, image_hash, resize_max_side
 from fasteqa.scrub import register_secret, scrub
 
 log = logging.getLogger(__name__)

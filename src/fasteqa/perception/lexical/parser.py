@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY
-from fasteqa.perception.lexicon import (  # noqa: F401  (re-exported: the words live in lexicon.py)
+from fasteqa.perception.lexical.lexicon import (  # noqa: F401  (re-exported: the words live in lexicon.py)
     Lexicon,
     Mention,
     is_placeholder_choice,
@@ -101,7 +101,7 @@ class LexicalParser:
     def for_role(self, role: str) -> object:
         """Parses itself; judges with the lexical judge over the same lexicon."""
         if role == "judge":
-            from fasteqa.perception.lexical_judge import LexicalJudge
+            from fasteqa.perception.lexical.judge import LexicalJudge
 
             return LexicalJudge(self.lexicon)
         return self
