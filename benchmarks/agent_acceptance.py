@@ -24,7 +24,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from fasteqa.agent.registry import get_preset  # noqa: E402
-from fasteqa.bench.generator import generate_benchmark, write_jsonl  # noqa: E402
+from fasteqa.bench.procedural.generator import generate_benchmark, write_jsonl  # noqa: E402
 from fasteqa.evaluate import EvalOptions, run_evaluation  # noqa: E402
 
 PLACEHOLDER = "(do not choose this option)"

@@ -23,7 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from fasteqa.agent import build_agent  # noqa: E402
 from fasteqa.bench import load_benchmark  # noqa: E402
-from fasteqa.bench.generator import generate_benchmark, write_jsonl  # noqa: E402
+from fasteqa.bench.procedural.generator import generate_benchmark, write_jsonl  # noqa: E402
 from fasteqa.config import FastEQAConfig  # noqa: E402
 from fasteqa.perception.factory import build_perception  # noqa: E402
 from fasteqa.sim.procedural import ProceduralSimulator  # noqa: E402

@@ -7,7 +7,7 @@ import importlib.util
 import json
 from pathlib import Path
 
-from fasteqa.bench.generator import generate_benchmark, write_jsonl
+from fasteqa.bench.procedural.generator import generate_benchmark, write_jsonl
 from fasteqa.cli import main
 
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "trajectory_digest.py"

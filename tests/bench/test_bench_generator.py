@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from fasteqa.bench import load_benchmark
-from fasteqa.bench.generator import generate_benchmark, house_seeds, write_jsonl
-from fasteqa.bench.gt_paths import NavField
-from fasteqa.bench.question_facts import MAX_COUNT, Priors, covers, display, the_in
-from fasteqa.bench.templates_choice import NO_CHOICE, NONE_CHOICE
-from fasteqa.bench.templates_comparison import MEASURES, same_choice
+from fasteqa.bench.procedural.generator import generate_benchmark, house_seeds, write_jsonl
+from fasteqa.bench.procedural.gt_paths import NavField
+from fasteqa.bench.procedural.question_facts import MAX_COUNT, Priors, covers, display, the_in
+from fasteqa.bench.procedural.templates_choice import NO_CHOICE, NONE_CHOICE
+from fasteqa.bench.procedural.templates_comparison import MEASURES, same_choice
 from fasteqa.errors import ConfigError
 from fasteqa.perception.vocabulary import COLORS
 from fasteqa.sim.procedural import ProceduralSimulator

@@ -15,7 +15,7 @@ from fasteqa.errors import FastEQAError
 from fasteqa.perception import LexicalJudge, SemanticBackend
 from fasteqa.types import Question, SceneMetadata
 
-generator = pytest.importorskip("fasteqa.bench.generator")
+generator = pytest.importorskip("fasteqa.bench.procedural.generator")
 N_HOUSES, PER_HOUSE = 8, 12
 
 

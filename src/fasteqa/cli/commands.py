@@ -298,7 +298,7 @@ def demo_questions(rows: list[dict[str, Any]], n: int) -> list[dict[str, Any]]:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     from fasteqa.agent.registry import get_preset
-    from fasteqa.bench.generator import generate_benchmark, write_jsonl
+    from fasteqa.bench.procedural.generator import generate_benchmark, write_jsonl
     from fasteqa.evaluate import EvalOptions
 
     if args.questions < 1:

@@ -77,7 +77,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _bench_generate(args: argparse.Namespace) -> int:
-    from fasteqa.bench.generator import generate_benchmark, house_seeds, write_jsonl
+    from fasteqa.bench.procedural.generator import generate_benchmark, house_seeds, write_jsonl
 
     if args.houses < 1:
         raise ConfigError(f"--houses must be >= 1, got {args.houses}")

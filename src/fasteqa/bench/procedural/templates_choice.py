@@ -16,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from fasteqa.bench.question_facts import (
+from fasteqa.bench.procedural.question_facts import (
     MAX_PRIOR,
     Draft,
     HouseFacts,

@@ -18,7 +18,7 @@ from collections import Counter
 
 import numpy as np
 
-from fasteqa.bench.question_facts import (
+from fasteqa.bench.procedural.question_facts import (
     MAX_COLOR_SHARE,
     MAX_COUNT,
     MAX_PRIOR,
@@ -32,8 +32,8 @@ from fasteqa.bench.question_facts import (
     share,
     top_share,
 )
-from fasteqa.bench.templates_choice import existence_drafts, state_drafts
-from fasteqa.bench.templates_comparison import comparison_drafts
+from fasteqa.bench.procedural.templates_choice import existence_drafts, state_drafts
+from fasteqa.bench.procedural.templates_comparison import comparison_drafts
 from fasteqa.types import RoomInfo
 
 # The most plausible other room offered must be at least this likely (relative to the answer's

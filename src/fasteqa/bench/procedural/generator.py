@@ -2,7 +2,7 @@
 
 For every house seed it builds the house (``ProceduralSimulator(seed, assets="primitive")``; only
 metadata and navigation are used, nothing is rendered), proposes candidate questions of every
-category (``fasteqa.bench.templates``) and picks ``per_house`` of them:
+category (``fasteqa.bench.procedural.templates``) and picks ``per_house`` of them:
 
 - categories are balanced over the whole benchmark (the least-asked category with candidates left
   goes next), and within a category the least-used answer goes first (as many "none of them"
@@ -16,7 +16,7 @@ category (``fasteqa.bench.templates``) and picks ``per_house`` of them:
   ascending), so every letter gets ~25 % overall and within each category;
 - the initial pose is a navigable point outside the evidence rooms, at least ``min_start_m``
   (4 m) of ground-truth path away when one of ``n_start_samples`` samples is, else the farthest;
-- ``gt_path_length_m`` follows ``fasteqa.bench.gt_paths``.
+- ``gt_path_length_m`` follows ``fasteqa.bench.procedural.gt_paths``.
 
 The output is deterministic given (seeds, per_house, rng_seed, open_fraction).
 """
@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
-from fasteqa.bench.gt_paths import NavField
-from fasteqa.bench.question_facts import Draft, HouseFacts, Priors
-from fasteqa.bench.templates import BUILDERS
+from fasteqa.bench.procedural.gt_paths import NavField
+from fasteqa.bench.procedural.question_facts import Draft, HouseFacts, Priors
+from fasteqa.bench.procedural.templates import BUILDERS
 from fasteqa.config import check_range
 from fasteqa.errors import ConfigError, DataFormatError, FastEQAError
 from fasteqa.sim.base import Simulator

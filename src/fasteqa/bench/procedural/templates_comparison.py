@@ -17,7 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from fasteqa.bench.question_facts import (
+from fasteqa.bench.procedural.question_facts import (
     MIN_HEIGHT_RATIO,
     MIN_SIZE_RATIO,
     SAME_SIZE_RATIO,
