@@ -44,6 +44,7 @@ def main() -> None:
     seeds = list(range(args.seed, args.seed + args.houses))
     with ProceduralSimulator(args.seed + 10_000, assets=args.assets, camera=config.camera) as sim:
         sim.reset()
+        agent.perception.bind_scene(sim.metadata)
         agent.run(sim, EpisodeTask("warm-up", sim.scene_id, "Is the TV on?", None, sim.default_start_pose()))
     with tempfile.TemporaryDirectory() as tmp:
         write_jsonl(generate_benchmark(seeds, per_house=args.per_house, rng_seed=0), Path(tmp) / "q.jsonl")
@@ -56,6 +57,7 @@ def main() -> None:
             sim.reset()
             sim.observe()  # create the GL context outside the timed steps
             for q in (q for q in questions if q.scene_id == sim.scene_id):
+                agent.perception.bind_scene(sim.metadata)
                 result = agent.run(sim, q.task())
                 for rec in result.steps:
                     for stage, s in rec.timings_s.items():

@@ -93,6 +93,9 @@ class FakePerception:
     def set_trial(self, trial):
         self.trial = trial
 
+    def bind_scene(self, metadata):  # the worker tells perception the scene before each episode
+        self.scene_id = metadata.scene_id
+
 
 def _h(text: str) -> int:
     return zlib.crc32(text.encode())

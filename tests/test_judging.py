@@ -206,9 +206,9 @@ def test_bad_prompt_file_and_bad_backend_are_one_clear_line(run, tmp_path, capsy
 
 
 def test_a_killed_rejudge_loses_nothing_and_a_dead_judge_changes_nothing(run, tmp_path, monkeypatch):
-    from fasteqa import rejudge
     from fasteqa.errors import ModelResponseError
     from fasteqa.perception import factory
+    from fasteqa.tables import rejudge
 
     copy = tmp_path / "run"
     shutil.copytree(run, copy)

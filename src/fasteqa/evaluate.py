@@ -356,26 +356,6 @@ def _episode_tasks(
     ]
 
 
-def load_rows(out_dir: str | Path) -> list[dict[str, Any]]:
-    """The deduplicated rows of a run directory, sorted by (trial, question_id)."""
-    rows = rundir.dedupe(rundir.read_results(Path(out_dir) / rundir.RESULTS_JSONL))
-    return sorted(rows, key=lambda r: (int(r.get("trial", 0)), str(r["question_id"])))
-
-
-def benchmark_kind(rows: Sequence[dict[str, Any]]) -> str:
-    """The benchmark kind of a run's rows (``fasteqa.bench.registry.benchmark_kind_of_rows``)."""
-    from fasteqa.bench.registry import benchmark_kind_of_rows
-
-    return benchmark_kind_of_rows(rows)
-
-
-def summarize_rows(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """summary.json for ``rows`` (``fasteqa.bench.metrics.summarize``)."""
-    from fasteqa.bench.metrics import summarize
-
-    return summarize(list(rows), benchmark_kind(rows))
-
-
 RunReportWriter = Callable[..., object]
 """Writes a run's report: ``f(out_dir, rows=rows, summary=summary)``
 (``fasteqa.report.run.write_run_report``)."""
@@ -384,9 +364,12 @@ RunReportWriter = Callable[..., object]
 def finalize(
     out_dir: str | Path, write_report: RunReportWriter | None = None
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """(Re)write summary.json from results.jsonl and, with ``write_report``, the run report."""
+    """(Re)write summary.json from results.jsonl (``rundir.load_rows``,
+    ``bench.metrics.summarize_rows``) and, with ``write_report``, the run report."""
+    from fasteqa.bench.metrics import summarize_rows
+
     out = Path(out_dir)
-    rows = load_rows(out)
+    rows = rundir.load_rows(out)
     summary = summarize_rows(rows)
     rundir.write_json_atomic(out / rundir.SUMMARY_JSON, summary)
     if write_report is not None:

@@ -62,6 +62,7 @@ def run_coverage(seeds, max_steps: int = 80, policy: str = "fast-eqa") -> list[C
         with ProceduralSimulator(seed, assets="primitive", camera=config.camera) as sim:
             task = EpisodeTask(f"coverage-{seed}", sim.scene_id, QUESTION, None, sim.default_start_pose())
             last = _LastMaps()
+            agent.perception.bind_scene(sim.metadata)
             result = agent.run(sim, task, last)
             cov = floor_coverage(sim, last.maps)
             out.append(CoverageResult(seed, result.stop_reason, len(result.steps), cov))

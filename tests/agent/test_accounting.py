@@ -46,6 +46,7 @@ def run(sim, config, question, stop_always=False):
     asked = []
     if stop_always:
         perception = dataclasses.replace(perception, reasoner=StopAlways(perception.reasoner, asked))
+    perception.bind_scene(sim.metadata)
     return build_agent(config, perception).run(sim, question.task()), asked
 
 

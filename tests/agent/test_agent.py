@@ -24,6 +24,7 @@ def sim(small_camera):
 
 def run(sim, config, question):
     perception = build_perception(config.perception)
+    perception.bind_scene(sim.metadata)
     return build_agent(config, perception).run(sim, question.task())
 
 
@@ -107,6 +108,7 @@ def test_memory_bound_holds_over_a_500_step_run():
     perception = build_perception(config.perception)
     agent = build_agent(config, perception)
     with ProceduralSimulator(3, assets="primitive", camera=config.camera) as sim:
+        perception.bind_scene(sim.metadata)
         result = agent.run(sim, question_about(sim, "bed", qid="long").task())
     sizes = [len(s.memory) for s in result.steps]
     assert len(result.steps) == 500

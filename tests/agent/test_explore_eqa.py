@@ -95,6 +95,7 @@ def test_same_seed_same_trajectory_and_the_value_map_is_filled(sim, small_config
     runs = []
     for _ in range(2):
         agent = build_agent(config, build_perception(config.perception))
+        agent.perception.bind_scene(sim.metadata)
         runs.append((agent.run(sim, q.task()), agent.policy))
     (a, policy), (b, _) = runs
     assert trajectory(a) == trajectory(b) and a.answer == b.answer
@@ -122,6 +123,7 @@ def run_with_decider(sim, config, decider):
     reasoner = perception.reasoner
     decider.answer = reasoner.answer
     perception.reasoner = decider
+    perception.bind_scene(sim.metadata)
     return build_agent(config, perception).run(sim, question_about(sim, "bed", qid="ee-stop").task())
 
 

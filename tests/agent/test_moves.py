@@ -45,6 +45,7 @@ def test_a_straight_try_that_slides_along_a_wall_drops_its_goal(small_config):
     agent = Agent(policy, build_perception(small_config.perception), small_config.agent,
                   small_config.mapping)
     with ProceduralSimulator(0, assets="primitive", camera=small_config.camera) as sim:
+        agent.perception.bind_scene(sim.metadata)
         agent.run(sim, EpisodeTask("try", sim.scene_id, "Is there a unicorn?", None, START))
     moved = float(np.hypot(policy.end[0] - START.x, policy.end[1] - START.y))
     assert moved >= 0.1  # it got somewhere (not "blocked with little progress")...

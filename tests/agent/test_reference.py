@@ -218,7 +218,10 @@ def test_weighted_fallback_is_seeded_per_episode_and_differs_from_the_scored_ord
     scored = small_config.with_overrides({"agent.frontier_fallback": "scored"})
     assert build_policy(scored, perception).strategy.fallback is None
     agent = build_agent(config.with_overrides({"agent.max_steps": 6}), perception)
-    runs = [agent.run(sim, question_about(sim, "bed", qid="fb").task()) for _ in range(2)]
+    runs = []
+    for _ in range(2):
+        perception.bind_scene(sim.metadata)
+        runs.append(agent.run(sim, question_about(sim, "bed", qid="fb").task()))
     poses = [[(round(s.pose.x, 3), round(s.pose.y, 3)) for s in r.steps] for r in runs]
     assert poses[0] == poses[1]  # same seed and question: the same draws
     fallback = agent.policy.strategy.fallback
@@ -302,6 +305,7 @@ def run_with(sim, config, decider, qid="stop"):
     decider.answer = perception.reasoner.answer
     perception.reasoner = decider
     agent = build_agent(config, perception)
+    perception.bind_scene(sim.metadata)
     return agent.run(sim, question_about(sim, "bed", qid=qid).task())
 
 

@@ -430,6 +430,7 @@ def test_agent_runs_end_to_end_on_habitat(fake, hm3d_root):
         cfg = FastEQAConfig(camera=CameraConfig(width=160, height=120)).with_overrides(over)
         agent = agent_mod.build_agent(cfg, factory.build_perception(cfg.perception))
         with HabitatSimulator(q.scene_id, str(hm3d_root), camera=cfg.camera, start=q.habitat_start) as s:
+            agent.perception.bind_scene(s.metadata)
             results[name] = agent.run(s, q.task())
             assert results[name].max_steps == int(math.sqrt(s.navigable_bbox_area_m2) * 3)
     ref, free = results["reference"], results["free spin"]

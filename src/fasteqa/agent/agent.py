@@ -50,7 +50,10 @@ class Agent:
         self, sim: Simulator, task: EpisodeTask, observer: EpisodeObserver | None = None
     ) -> EpisodeResult:
         """One episode: parse the question, spin to seed the map, explore until the stop decider is
-        satisfied, nothing is left or the budget is spent, then answer from the memory."""
+        satisfied, nothing is left or the budget is spent, then answer from the memory.
+
+        The perception is already bound to ``sim``'s scene (``Perception.bind_scene``): the
+        runner's worker binds it, since it alone hands the simulator's metadata to perception."""
         if not isinstance(task, EpisodeTask):
             raise TypeError(
                 f"Agent.run takes an EpisodeTask (e.g. question.task()), got {type(task).__name__}: "
@@ -62,7 +65,6 @@ class Agent:
             parsed = parse_question(self.perception.parser, task, self.room_vocabulary)  # targets T, rooms R
         calls["parser"] += 1
         parse_time_s = sum(timer.lap().values())  # before the loop: in no step's timings
-        self.perception.bind_scene(sim.metadata)
         with timer("render"):
             obs = sim.reset(task.init_pose)
         # The agent's own map, sized from what it sees: it starts around the agent and grows.

@@ -26,7 +26,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from fasteqa.bench.registry import BENCHMARKS, metric_family
+from fasteqa.bench.registry import BENCHMARKS, benchmark_kind_of_rows, metric_family
 from fasteqa.records import STAGES
 
 DEFAULT_GAMMA_S = 9.0
@@ -275,6 +275,12 @@ def summarize(
         "fallbacks": fallback_counts(rows),
         "judge": judge_summary(rows, family),
     }
+
+
+def summarize_rows(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """``summary.json`` for a run's ``rows``: ``summarize`` under the benchmark kind the rows name
+    (``registry.benchmark_kind_of_rows``)."""
+    return summarize(list(rows), benchmark_kind_of_rows(rows))
 
 
 def _evidence(rows: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:

@@ -1,4 +1,4 @@
-"""The handler of ``fasteqa judge``: score a run's open answers again (``fasteqa.rejudge``)."""
+"""The handler of ``fasteqa judge``: score a run's open answers again (``fasteqa.tables.rejudge``)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from fasteqa.errors import ConfigError
 
 
 def cmd_judge(args: argparse.Namespace) -> int:
-    from fasteqa.rejudge import rejudge_run
+    from fasteqa.tables.rejudge import rejudge_run
 
     out = Path(args.dir)
     if not (out / rundir.RESULTS_JSONL).is_file():

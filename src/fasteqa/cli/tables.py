@@ -146,7 +146,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from fasteqa.evaluate import load_rows
+    from fasteqa.rundir import load_rows
     from fasteqa.tables.export import export_rows
     from fasteqa.tables.runs import check_run_dir
 

@@ -210,6 +210,12 @@ def dedupe(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def load_rows(out_dir: str | Path) -> list[dict[str, Any]]:
+    """The deduplicated rows of a run directory, sorted by (trial, question_id)."""
+    rows = dedupe(read_results(Path(out_dir) / RESULTS_JSONL))
+    return sorted(rows, key=lambda r: (int(r.get("trial", 0)), str(r["question_id"])))
+
+
 def git_sha(start: Path | None = None) -> str | None:
     """The commit of the source tree this package was imported from, or None outside a checkout."""
     where = Path(start) if start is not None else Path(__file__).resolve().parent

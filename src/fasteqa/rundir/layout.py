@@ -7,6 +7,8 @@
       report.html       the run report (drawn by ``fasteqa.report``)
       run.log           the log of the commands that wrote the run (``fasteqa --log-level``)
       retried.jsonl     rows of failed episodes taken out of results.jsonl to be run again
+      judge_cache.jsonl the judge's scores of the open answers (written by the runner's process
+                        alone; ``fasteqa judge`` and ``fasteqa merge`` reuse it)
       .lock             the advisory lock of the command writing the run (holds its pid)
       episodes/<slug>-<hash>/t<trial>/   (``episode_dir_name``)
         episode.json    the step log, memory, answer, scene excerpt and the results row
@@ -27,6 +29,8 @@ SUMMARY_JSON = "summary.json"
 REPORT_HTML = "report.html"
 RUN_LOG = "run.log"
 RETRIED_JSONL = "retried.jsonl"
+JUDGE_CACHE = "judge_cache.jsonl"
+"""The run directory's cache of judgments (append-only JSONL, ``fasteqa.bench.judge.JudgeCache``)."""
 LOCK_FILE = ".lock"
 EPISODES_DIR = "episodes"
 EPISODE_JSON = "episode.json"

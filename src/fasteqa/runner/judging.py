@@ -2,7 +2,7 @@
 
 Workers return rows with the prediction and no score; the runner scores each open row as it
 arrives, before appending it to results.jsonl, with one ``fasteqa.bench.judge.Scorer``: the only
-writer of the run's judge cache (``judge_cache.jsonl``). ``fasteqa judge`` (``fasteqa.rejudge``)
+writer of the run's judge cache (``rundir.JUDGE_CACHE``). ``fasteqa judge`` (``fasteqa.tables.rejudge``)
 uses the same pieces to score a finished run again with another judge or prompt.
 """
 
@@ -14,12 +14,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from fasteqa import rundir
 from fasteqa.bench.judge import Scorer, setup_judge
 from fasteqa.runner.jobs import load_components
 from fasteqa.types import Question
-
-JUDGE_CACHE = "judge_cache.jsonl"
-"""The run directory's cache of judgments (append-only JSONL, ``fasteqa.bench.judge.JudgeCache``)."""
 
 
 def judge_identity(perception: Any) -> str:
@@ -44,7 +42,7 @@ def judge_scorer(
         return None
     backend = str(config.perception.judge)
     setup = setup_judge(judge, backend, prompt, identity=judge_identity(config.perception))
-    return Scorer(setup, None if cache_dir is None else Path(cache_dir) / JUDGE_CACHE)
+    return Scorer(setup, None if cache_dir is None else Path(cache_dir) / rundir.JUDGE_CACHE)
 
 
 def run_scorer(out: Path, config: Any, components: str, questions: Sequence[Question]) -> Scorer | None:

@@ -136,7 +136,9 @@ def run_episode(task: EpisodeJob, step_sink: Callable[[str, int, int], None] | N
             observers.append(_StepReporter(task.label, budget, step_sink))
         usage_before = _usage(perception)
         prov_before = _provenance(perception)
-        # The agent gets the question as asked and its start, never the ground truth.
+        # Scene-aware backends (the semantic oracle) are told the scene; the agent gets the
+        # question as asked and its start, never the ground truth.
+        perception.bind_scene(sim.metadata)
         result = agent.run(sim, question.task(start), _Tee(observers) if observers else None)
         usage = _usage_delta(_usage(perception), usage_before)
         provenance = _usage_delta(_provenance(perception), prov_before)

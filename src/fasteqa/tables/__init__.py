@@ -13,4 +13,5 @@ and report through the same code as ``fasteqa eval`` (``fasteqa.evaluate.finaliz
 - ``paper``: the paper's published numbers (``paper_numbers.json``);
 - ``ablate``: every preset of a suite into ``DIR/<preset>/`` and the suite's table (``fasteqa ablate``);
 - ``export``: a run's answers in other tools' formats (``fasteqa export``).
+- ``rejudge``: a run's open answers scored again with another judge or prompt (``fasteqa judge``).
 """

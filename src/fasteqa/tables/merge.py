@@ -26,7 +26,6 @@ from fasteqa.tables.runs import check_run_dir
 CHECKED_KEYS = ("config", "simulator", "prompt_hashes", "oracle_roles")
 # Provenance that may differ; recorded per shard in ``merged_from``.
 PROVENANCE_KEYS = ("benchmark_path", "hm3d_root", "fasteqa_version", "git_sha", "created_utc")
-JUDGE_CACHE = "judge_cache.jsonl"
 
 
 @dataclass(frozen=True)
@@ -160,13 +159,13 @@ def _copy_episodes(pairs: Sequence[tuple[Path, dict]], out: Path) -> int:
 def _merge_judge_caches(shards: Sequence[Path], out: Path) -> None:
     lines: dict[str, None] = {}
     for s in shards:
-        path = s / JUDGE_CACHE
+        path = s / rundir.JUDGE_CACHE
         if path.exists():
             for line in path.read_text(encoding="utf-8").splitlines(keepends=True):
                 if line.endswith("\n") and line.strip():  # a torn last line is left out
                     lines.setdefault(line)
     if lines:
-        (out / JUDGE_CACHE).write_text("".join(lines), encoding="utf-8")
+        (out / rundir.JUDGE_CACHE).write_text("".join(lines), encoding="utf-8")
 
 
 def merge_runs(

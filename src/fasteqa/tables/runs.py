@@ -87,9 +87,9 @@ def load_run(path: str | Path, label: str | None = None) -> RunInfo:
     if summary_path.exists():
         summary = rundir.read_json_object(summary_path, "run summary")
     else:
-        from fasteqa.evaluate import load_rows, summarize_rows
+        from fasteqa.bench.metrics import summarize_rows
 
-        summary = summarize_rows(load_rows(path))
+        summary = summarize_rows(rundir.load_rows(path))
     return RunInfo(
         path=path,
         label=label or path.resolve().name,
