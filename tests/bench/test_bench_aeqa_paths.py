@@ -66,7 +66,7 @@ def test_gt_dist_from_a_side_file(questions: Path, tmp_path: Path):
         ({"a": "far"}, r"path length of 'a' must be a number of metres >= 0, got 'far'"),
         ({"a": -1}, r"path length of 'a' must be a number of metres >= 0, got -1"),
         ({"a": True}, r"path length of 'a' must be a number of metres >= 0, got True"),
-        ({"zz": 3.0, "a": 1.0}, r"paths\.json: 1 question id\(s\) with a path length are not in .*'zz'"),
+        ({"zz": 3.0, "yy": 1.0}, r"paths\.json: none of the 2 question id\(s\) with a path length .*'yy'"),
         ('"a"', r"expected a JSON object \{question_id: metres\} or a list, got str"),
         ([{"question_id": "a"}], r"paths\.json:1: missing key\(s\) gt_dist"),
     ],
@@ -109,3 +109,26 @@ def test_bench_info_json_reports_n_with_gt_path(questions: Path, tmp_path: Path,
     bad = _paths(tmp_path, {"nope": 2.0}, "bad.json")
     assert main(["bench", "info", f"a-eqa:{questions},gt={bad}", "--json"]) != 0
     assert "'nope'" in capsys.readouterr().err
+
+
+def test_a_superset_path_file_is_accepted_and_counted(questions: Path, tmp_path: Path, capsys):
+    # The released path-length file covers more questions than the split being run (557 vs 184):
+    # the extra entries are ignored and counted, a question of the split without an entry stays.
+    side = _paths(tmp_path, {"b": 2.0, "c": 3.0, "x1": 1.0, "x2": 5.0, "x3": 6.0})
+    spec = f"a-eqa:{questions},gt={side}"
+    qs = {q.question_id: q for q in load_benchmark(spec)}
+    assert sorted(qs) == ["a", "b", "c"]
+    assert (qs["a"].gt_path_length_m, qs["b"].gt_path_length_m, qs["c"].gt_path_length_m) == (4.5, 2.0, 3.0)
+    assert main(["bench", "info", spec, "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["n_questions"] == 3 and info["n_with_gt_path"] == 3
+    assert info["gt_paths"] == {
+        "file": str(side), "n_entries": 5, "n_used": 2, "n_ignored": 3,
+        "n_questions_without": 1, "questions_without": ["a"],
+    }  # fmt: skip
+    text = format_info(benchmark_info(spec))
+    assert "5 entries, 2 used, 3 ignored" in text and "1 question(s) without one: a" in text
+    # A question without any path length (no row value, no entry) is reported as such.
+    partial = _paths(tmp_path, {"b": 2.0, "x1": 1.0}, "partial.json")
+    info = benchmark_info(f"a-eqa:{questions},gt={partial}")
+    assert info["n_with_gt_path"] == 2 and info["gt_paths"]["questions_without"] == ["a", "c"]

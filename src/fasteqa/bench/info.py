@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from fasteqa.bench.loaders import load_benchmark, parse_spec
+from fasteqa.bench.loaders import load_benchmark, parse_spec, split_named
 from fasteqa.types import Question
 
 
@@ -32,9 +32,19 @@ def benchmark_info(spec: str) -> dict[str, Any]:
     """Load ``spec`` and describe it: {spec, kind, n_questions, n_multiple_choice, n_open,
     categories {cat: n}, labels {raw label: n}, answer_letters {letter: n}, n_with_start_pose,
     n_with_gt_path (questions with a ground-truth path length), n_scenes, scenes {scene_id: n}}.
+    With a path-length side file (``a-eqa:JSON,gt=PATHS_JSON``) also ``gt_paths`` {file,
+    n_entries, n_used, n_ignored, n_questions_without, questions_without}: the entries used, those
+    of questions outside the file (ignored), and the questions the side file has no entry for.
     Malformed input raises DataFormatError (file and line)."""
-    kind, _ = parse_spec(spec)
-    return {"spec": spec, "kind": kind, **questions_info(load_benchmark(spec))}
+    kind, files = parse_spec(spec)
+    questions = load_benchmark(spec)
+    info: dict[str, Any] = {"spec": spec, "kind": kind, **questions_info(questions)}
+    gt_file = split_named(files)[1].get("gt")
+    if gt_file is not None:
+        from fasteqa.bench.openeqa import gt_paths_usage
+
+        info["gt_paths"] = gt_paths_usage(questions, gt_file)
+    return info
 
 
 def _percent_table(counts: dict[str, int], total: int, limit: int | None = None) -> list[str]:
@@ -57,6 +67,17 @@ def format_info(info: dict[str, Any], max_scenes: int = 10) -> str:
         "categories:",
         *_percent_table(info["categories"], n),
     ]
+    gt = info.get("gt_paths")
+    if gt:
+        line = (
+            f"path lengths from {gt['file']}: {gt['n_entries']} entries, {gt['n_used']} used, "
+            f"{gt['n_ignored']} ignored (not in the questions file)"
+        )
+        if gt["n_questions_without"]:
+            shown = ", ".join(gt["questions_without"][:5])
+            more = " ..." if gt["n_questions_without"] > 5 else ""
+            line += f"; {gt['n_questions_without']} question(s) without one: {shown}{more}"
+        out.append(line)
     if info["labels"] and info["labels"] != info["categories"]:
         out += ["labels:", *_percent_table(info["labels"], n)]
     if info["answer_letters"]:

@@ -10,7 +10,8 @@ in habitat's y-up frame; ``episode_history`` is the HM3D scene ("00826-BFRyYbPCC
 ``scene_id``; ``object_id`` and ``class`` are ignored. An optional ``gt_dist`` (metres, the
 reference's ``aeqa_questions-184-gtdist.json``) is the ground-truth path length; a side file
 (``a-eqa:JSON,gt=PATHS_JSON``) gives it instead, as {question_id: metres} or as a list of items
-with ``question_id`` and ``gt_dist``, and wins over the rows' values.
+with ``question_id`` and ``gt_dist``, and wins over the rows' values. The side file may list
+more questions than the questions file (entries of other questions are ignored).
 """
 
 from __future__ import annotations
@@ -132,13 +133,35 @@ def load_gt_paths(path: str | Path) -> dict[str, float]:
     return {str(qid): _metres(v, f"the path length of {qid!r}", p) for qid, v in data.items()}
 
 
-def _with_gt_paths(questions: list[Question], gt_path: str | Path) -> list[Question]:
+def gt_paths_usage(questions: list[Question], gt_path: str | Path) -> dict[str, Any]:
+    """How a path-length side file covers ``questions``: {file, n_entries, n_used (entries of a
+    question in the list), n_ignored (entries of other questions: the released file covers more
+    than one split), n_questions_without (questions with no entry), questions_without (their ids,
+    in file order)}."""
     paths = load_gt_paths(gt_path)
     known = {q.question_id for q in questions}
-    unknown = sorted(set(paths) - known)
-    if unknown:
+    used = sum(1 for qid in paths if qid in known)
+    without = [q.question_id for q in questions if q.question_id not in paths]
+    return {
+        "file": str(gt_path),
+        "n_entries": len(paths),
+        "n_used": used,
+        "n_ignored": len(paths) - used,
+        "n_questions_without": len(without),
+        "questions_without": without,
+    }
+
+
+def _with_gt_paths(questions: list[Question], gt_path: str | Path) -> list[Question]:
+    """The side file's lengths on the questions it lists. The file may cover more questions than
+    the split (the released path-length file covers 557 questions, the 184-question split fewer):
+    entries of other questions are ignored; a file that covers none of them is the wrong file."""
+    paths = load_gt_paths(gt_path)
+    known = {q.question_id for q in questions}
+    if paths and not known & set(paths):
+        unknown = sorted(paths)
         raise DataFormatError(
-            f"{len(unknown)} question id(s) with a path length are not in the questions file, "
+            f"none of the {len(unknown)} question id(s) with a path length are in the questions file, "
             f"e.g. {unknown[0]!r}",
             str(gt_path),
         )
