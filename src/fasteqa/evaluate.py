@@ -5,7 +5,8 @@ from the run directory, runs them (in this process, a spawn pool, or on Ray), ap
 finished episode to results.jsonl, and writes summary.json (and the run report, when one is
 asked for through ``EvalOptions.run_report``) at the end. The same
 call on the same directory resumes: finished episodes are skipped, a torn last line is dropped,
-and a different configuration (or simulator) is refused unless ``force``.
+and a different configuration (or simulator) is refused unless ``force``. A run
+whose config.json predates some config fields resumes when those fields are at their defaults now.
 
 The simulator (``fasteqa.runner.simulators.SimulatorChoice``: the procedural houses, or
 habitat-sim on an HM3D folder) is chosen by the caller; for habitat every scene is looked up and
@@ -171,6 +172,12 @@ def run_config(
     }
 
 
+def complete_config(saved: Any) -> dict[str, Any]:
+    """A saved resolved config with the fields it lacks (written by an older fasteqa) at today's
+    defaults (``rundir.ConfigCompleter``)."""
+    return FastEQAConfig.from_dict(saved).to_dict()
+
+
 @dataclass(frozen=True)
 class EvalPlan:
     """What ``run_evaluation`` would do (``fasteqa eval --dry-run``); nothing is written."""
@@ -211,7 +218,9 @@ def plan_evaluation(
     conflict, done = None, set()
     saved = rundir.read_config(out)
     if saved is not None:
-        conflict = rundir.identity_difference(saved, run_config(benchmark, config, simulator, questions))
+        conflict, _ = rundir.resume_difference(
+            saved, run_config(benchmark, config, simulator, questions), complete_config
+        )
         if conflict is None:
             rows = rundir.read_results(out / rundir.RESULTS_JSONL)
             done = {rundir.row_key(r) for r in rows if opts.keep_errors or not r.get("error")} & wanted
@@ -271,6 +280,7 @@ def _run_locked(
         must_exist=opts.resume,
         keep_errors=opts.keep_errors,
         wanted=episode_keys(selected, opts.trials),
+        complete=complete_config,
     )
     done = {rundir.row_key(r) for r in done_rows}
     tasks = _episode_tasks(out, config, opts, sim, selected, done)

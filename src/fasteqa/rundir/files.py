@@ -14,12 +14,13 @@ import datetime
 import errno
 import hashlib
 import json
+import logging
 import os
 import re
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Collection, Iterable, Mapping
+from collections.abc import Callable, Collection, Iterable, Mapping
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -31,6 +32,13 @@ from fasteqa.scrub import scrub
 IDENTITY_KEYS = ("benchmark", "config", "simulator")
 # What a config.json written before a key existed means by its absence.
 IDENTITY_DEFAULTS = {"simulator": "procedural"}
+
+log = logging.getLogger(__name__)
+
+ConfigCompleter = Callable[[Mapping[str, Any]], Mapping[str, Any]]
+"""The saved resolved config (config.json's ``config``) with every field it lacks at today's
+default (the runner passes ``FastEQAConfig.from_dict(...).to_dict()``); raises on a field that no
+longer exists."""
 
 
 def identity_difference(saved: Mapping[str, Any], run_config: Mapping[str, Any]) -> str | None:
@@ -54,6 +62,62 @@ def identity_difference(saved: Mapping[str, Any], run_config: Mapping[str, Any])
         {k: saved.get(k, IDENTITY_DEFAULTS.get(k)) for k in keys},
         {k: _jsonable(run_config.get(k, IDENTITY_DEFAULTS.get(k))) for k in keys},
     )
+
+
+def resume_difference(
+    saved: Mapping[str, Any], run_config: Mapping[str, Any], complete: ConfigCompleter | None = None
+) -> tuple[str | None, list[str]]:
+    """(difference, fields added): whether a new run may resume the saved one, like
+    ``identity_difference``, except that a config.json written before some config fields existed
+    (a run started with an older fasteqa) resumes when each field it lacks is at its default now;
+    ``fields added`` lists those fields (dotted, under ``config.``). When one of them is not at its
+    default, the difference names it."""
+    diff = identity_difference(saved, run_config)
+    old = saved.get("config")
+    if diff is None or complete is None or not isinstance(old, Mapping):
+        return diff, []
+    new = _jsonable(run_config.get("config"))
+    added = _added_paths(old, new, "config.") if isinstance(new, Mapping) else []
+    if not added:
+        return diff, []
+    try:
+        filled = _jsonable(dict(complete(old)))
+    except Exception:  # noqa: BLE001 - a field that no longer exists: the plain difference says which
+        return diff, []
+    if first_difference(old, _restrict(filled, old)) is not None:
+        return diff, []  # completing it changed what was saved: compare what was saved
+    for path in added:
+        default, now = _at(filled, path), _at(new, path)
+        if default != now:
+            return (
+                f"{path}: not in the saved config.json (written before the field existed), so it "
+                f"resumes only at the default {default!r}; now {now!r}"
+            ), added
+    return identity_difference({**saved, "config": _restrict(filled, new)}, run_config), added
+
+
+def _added_paths(old: Mapping[str, Any], new: Mapping[str, Any], prefix: str) -> list[str]:
+    """The dotted paths of the keys that ``new`` has and ``old`` lacks (the topmost of each)."""
+    out = []
+    for k, v in new.items():
+        if k not in old:
+            out.append(prefix + str(k))
+        elif isinstance(v, Mapping) and isinstance(old[k], Mapping):
+            out += _added_paths(old[k], v, f"{prefix}{k}.")
+    return out
+
+
+def _restrict(filled: Any, old: Any) -> Any:
+    """``filled`` with only the keys that ``old`` has (recursively)."""
+    if isinstance(filled, Mapping) and isinstance(old, Mapping):
+        return {k: _restrict(filled[k], old[k]) if k in filled else None for k in old}
+    return filled
+
+
+def _at(data: Any, path: str) -> Any:
+    for part in path.split(".")[1:]:  # the leading "config."
+        data = data.get(part) if isinstance(data, Mapping) else None
+    return data
 
 
 def benchmark_identity(spec: str, questions: Iterable[Any] | None = None) -> tuple[str, str | None]:
@@ -280,12 +344,16 @@ def prepare(
     must_exist: bool = False,
     keep_errors: bool = False,
     wanted: Collection[tuple[str, int]] | None = None,
+    complete: ConfigCompleter | None = None,
 ) -> list[dict[str, Any]]:
     """Create or reopen a run directory; return the rows already finished there.
 
     ``run_config`` is what config.json will hold (it must have the ``IDENTITY_KEYS``). An existing
     run with a different benchmark or config is refused with ``ConfigError`` unless ``force``,
     which moves the old results.jsonl aside (results.<time>.jsonl) and starts the run over.
+    A saved config.json that lacks config fields which are at their defaults now (``complete``,
+    see ``resume_difference``) resumes, and config.json is rewritten with them; run.log records
+    the upgrade.
     ``must_exist`` (``--resume``) refuses a directory that holds no run. Rows of episodes that
     ended in error are taken out of results.jsonl (kept in retried.jsonl) so that they run again,
     unless ``keep_errors``; with ``wanted`` (the (question_id, trial) pairs this command runs),
@@ -301,7 +369,7 @@ def prepare(
     rows: list[dict[str, Any]] = []
     saved = read_config(out_dir)
     if saved is not None:
-        diff = identity_difference(saved, run_config)
+        diff, added = resume_difference(saved, run_config, complete)
         if diff and not force:
             raise ConfigError(
                 f"{out_dir} holds a run with a different configuration ({diff}); rerun the same "
@@ -311,6 +379,13 @@ def prepare(
             stamp = utc_now().replace(":", "").replace("-", "")
             res_path.rename(out_dir / f"results.{stamp}.jsonl")
         if not diff:
+            if added:
+                log.info(
+                    "%s: config.json was written before the config field(s) %s existed; they are at "
+                    "their defaults now, so the run resumes and config.json records them",
+                    out_dir,
+                    ", ".join(added),
+                )
             rows = dedupe(read_results(res_path, repair=True))
             def retried(r: Mapping[str, Any]) -> bool:
                 return bool(r.get("error")) and (wanted is None or row_key(r) in wanted)

@@ -1,0 +1,73 @@
+"""Resuming a run whose config.json predates a config field (issue 25, item 6c), through the
+runner's test double (test_evaluate.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from fasteqa import rundir
+from fasteqa.cli.logs import run_log
+from fasteqa.config import FastEQAConfig
+from fasteqa.errors import ConfigError
+from fasteqa.evaluate import EvalOptions, complete_config, plan_evaluation, run_evaluation
+from test_evaluate import CHEAP, FAKE, make_questions
+
+
+def _drop(run: Path, *paths: str) -> None:
+    """Take config fields out of a run's config.json, as if an older fasteqa had written it."""
+    cfg_path = run / rundir.CONFIG_JSON
+    saved = json.loads(cfg_path.read_text())
+    for path in paths:
+        node = saved["config"]
+        *parents, last = path.split(".")
+        for p in parents:
+            node = node[p]
+        del node[last]
+    cfg_path.write_text(json.dumps(saved))
+
+
+def test_a_config_json_without_a_field_at_its_default_resumes_and_run_log_says_so(tmp_path: Path):
+    qs = make_questions(4)
+    run = tmp_path / "run"
+    run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE, limit=2), questions=qs)
+    _drop(run, "seed")  # FastEQAConfig's default seed is 0, CHEAP's too
+    assert plan_evaluation("b", run, CHEAP, EvalOptions(), questions=qs).conflict is None
+    with run_log(run, "eval (test)"):
+        again = run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
+    assert (again.n_run, again.n_skipped) == (2, 2)
+    log = (run / rundir.RUN_LOG).read_text()
+    assert "before the config field(s) config.seed existed" in log and "resumes" in log
+    assert json.loads((run / rundir.CONFIG_JSON).read_text())["config"]["seed"] == 0  # upgraded
+
+
+def test_a_missing_field_that_is_not_at_its_default_is_refused_and_named(tmp_path: Path):
+    qs = make_questions(2)
+    run = tmp_path / "run"
+    run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
+    _drop(run, "policy")  # the default policy is fast-eqa, CHEAP runs "blind"
+    refused = r"config\.policy: not in the saved config\.json .*default 'fast-eqa'; now 'blind'"
+    with pytest.raises(ConfigError, match=refused):
+        run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
+    assert "config.policy" in plan_evaluation("b", run, CHEAP, EvalOptions(), questions=qs).conflict
+
+
+def test_resume_difference_with_the_real_config():
+    new = {"benchmark": "b", "simulator": "procedural", "config": FastEQAConfig().to_dict()}
+    old = json.loads(json.dumps(new))
+    del old["config"]["perception"]["cache_dir"], old["config"]["mapping"]  # a field, a section
+    assert rundir.identity_difference(old, new) is not None
+    diff, added = rundir.resume_difference(old, new, complete_config)
+    assert diff is None and added == ["config.mapping", "config.perception.cache_dir"]
+    changed = {**new, "config": FastEQAConfig().with_overrides({"perception.cache_dir": "/c"}).to_dict()}
+    diff, _ = rundir.resume_difference(old, changed, complete_config)
+    assert diff.startswith("config.perception.cache_dir: not in the saved config.json")
+    # A field present in both still counts: a missing one does not hide it.
+    seeded = {**new, "config": FastEQAConfig(seed=3).to_dict()}
+    assert rundir.resume_difference(old, seeded, complete_config)[0] == "config.seed: saved 0, now 3"
+    # A field the saved run has and the package no longer knows is a difference, as before.
+    gone = json.loads(json.dumps(new))
+    gone["config"]["retired_field"] = 1
+    assert "retired_field only in the saved run" in rundir.resume_difference(gone, new, complete_config)[0]
