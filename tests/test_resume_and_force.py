@@ -1,9 +1,10 @@
-"""Resuming a run whose config.json predates a config field (issue 25, item 6c), through the
-runner's test double (test_evaluate.py)."""
+"""Resuming a run whose config.json predates a config field (issue 25, item 6c) and ``--force``
+with the same configuration (item 6d), through the runner's test double (test_evaluate.py)."""
 
 from __future__ import annotations
 
 import json
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -71,3 +72,24 @@ def test_resume_difference_with_the_real_config():
     gone = json.loads(json.dumps(new))
     gone["config"]["retired_field"] = 1
     assert "retired_field only in the saved run" in rundir.resume_difference(gone, new, complete_config)[0]
+
+
+def test_force_with_the_same_configuration_starts_over_and_says_what_it_moved(tmp_path: Path, caplog):
+    qs = make_questions(3)
+    run = tmp_path / "run"
+    run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
+    assert (run / rundir.EPISODES_DIR).is_dir()
+    with caplog.at_level("WARNING", logger="fasteqa"):
+        forced = run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE, force=True), questions=qs)
+    assert (forced.n_run, forced.n_skipped) == (3, 0)
+    (old_results,) = run.glob("results.*.jsonl")
+    (old_episodes,) = run.glob("episodes.*")
+    assert len(rundir.read_results(old_results)) == 3 and old_episodes.is_dir()
+    said = " ".join(r.getMessage() for r in caplog.records)
+    assert "starting over (--force)" in said
+    assert f"results.jsonl -> {old_results.name}" in said and f"episodes -> {old_episodes.name}" in said
+    rows = rundir.read_results(run / rundir.RESULTS_JSONL)
+    assert Counter(r["question_id"] for r in rows) == Counter({q.question_id: 1 for q in qs})
+    # A second --force within the same second does not overwrite the first one's files.
+    run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE, force=True, record=False), questions=qs)
+    assert len(list(run.glob("results.*.jsonl"))) == 2

@@ -5,8 +5,9 @@ from the run directory, runs them (in this process, a spawn pool, or on Ray), ap
 finished episode to results.jsonl, and writes summary.json (and the run report, when one is
 asked for through ``EvalOptions.run_report``) at the end. The same
 call on the same directory resumes: finished episodes are skipped, a torn last line is dropped,
-and a different configuration (or simulator) is refused unless ``force``. A run
-whose config.json predates some config fields resumes when those fields are at their defaults now.
+and a different configuration (or simulator) is refused unless ``force`` (which always starts
+over, moving the old results aside). A run whose config.json predates some config fields resumes
+when those fields are at their defaults now.
 
 The simulator (``fasteqa.runner.simulators.SimulatorChoice``: the procedural houses, or
 habitat-sim on an HM3D folder) is chosen by the caller; for habitat every scene is looked up and
@@ -65,8 +66,8 @@ class EvalOptions:
     resume: bool = False
     """Require an existing run in the output directory (a rerun resumes either way)."""
     force: bool = False
-    """Start over when the directory holds a run with another configuration (old results kept
-    as results.<time>.jsonl)."""
+    """Start over, also when the directory holds a run with another configuration (the old
+    results.jsonl, retried.jsonl and episodes/ are kept as results.<time>.jsonl, ...)."""
     record: bool = True
     """Record each episode (maps, views, memory images, step log) in episodes/."""
     episode_report: str | None = None

@@ -349,11 +349,12 @@ def prepare(
     """Create or reopen a run directory; return the rows already finished there.
 
     ``run_config`` is what config.json will hold (it must have the ``IDENTITY_KEYS``). An existing
-    run with a different benchmark or config is refused with ``ConfigError`` unless ``force``,
-    which moves the old results.jsonl aside (results.<time>.jsonl) and starts the run over.
-    A saved config.json that lacks config fields which are at their defaults now (``complete``,
-    see ``resume_difference``) resumes, and config.json is rewritten with them; run.log records
-    the upgrade.
+    run with a different benchmark or config is refused with ``ConfigError`` unless ``force``.
+    ``force`` always starts the run over, with the same configuration too: the old results.jsonl,
+    retried.jsonl and episodes/ are moved aside (``results.<time>.jsonl``, ...), and a warning
+    (logged, so on stderr and in run.log) says what was moved where. A saved config.json that
+    lacks config fields which are at their defaults now (``complete``, see ``resume_difference``)
+    resumes, and config.json is rewritten with them; run.log records the upgrade.
     ``must_exist`` (``--resume``) refuses a directory that holds no run. Rows of episodes that
     ended in error are taken out of results.jsonl (kept in retried.jsonl) so that they run again,
     unless ``keep_errors``; with ``wanted`` (the (question_id, trial) pairs this command runs),
@@ -375,10 +376,9 @@ def prepare(
                 f"{out_dir} holds a run with a different configuration ({diff}); rerun the same "
                 "command to resume it, choose another --out, or pass --force to start over"
             )
-        if diff and force and res_path.exists():
-            stamp = utc_now().replace(":", "").replace("-", "")
-            res_path.rename(out_dir / f"results.{stamp}.jsonl")
-        if not diff:
+        if force:
+            move_aside(out_dir, "another configuration" if diff else "--force")
+        else:
             if added:
                 log.info(
                     "%s: config.json was written before the config field(s) %s existed; they are at "
@@ -409,6 +409,36 @@ def prepare(
     for stale in [*episodes.glob(".*.tmp-*"), *episodes.glob("*/.*.tmp-*")]:
         shutil.rmtree(stale, ignore_errors=True)
     return rows
+
+
+def move_aside(out_dir: Path, why: str) -> list[tuple[str, str]]:
+    """Rename a run's results.jsonl, retried.jsonl and episodes/ to ``results.<time>.jsonl``,
+    ``retried.<time>.jsonl`` and ``episodes.<time>/`` (a suffix -2, -3, ... when that name is taken)
+    and log a warning naming them; the (old, new) names moved."""
+    stamp = utc_now().replace(":", "").replace("-", "")
+    moved = []
+    for name in (RESULTS_JSONL, RETRIED_JSONL, EPISODES_DIR):
+        src = out_dir / name
+        if not src.exists():
+            continue
+        stem, dot, ext = name.partition(".")
+        n = 1
+        while True:
+            tag = stamp if n == 1 else f"{stamp}-{n}"
+            dst = out_dir / (f"{stem}.{tag}.{ext}" if dot else f"{stem}.{tag}")
+            if not dst.exists():
+                break
+            n += 1
+        src.rename(dst)
+        moved.append((name, dst.name))
+    if moved:
+        log.warning(
+            "%s: starting over (%s): moved aside %s",
+            out_dir,
+            why,
+            ", ".join(f"{a} -> {b}" for a, b in moved),
+        )
+    return moved
 
 
 def rewrite_results(path: Path, rows: Iterable[Mapping[str, Any]]) -> None:
