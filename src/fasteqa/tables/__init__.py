@@ -1,7 +1,7 @@
 """Runs put together: merging shards, comparing runs, the paper's ablation suites and exports.
 
 Everything here reads and writes run directories (``fasteqa.rundir``) and rebuilds their summary
-and report through the same code as ``fasteqa eval`` (``fasteqa.evaluate.finalize``,
+and report through the same code as ``fasteqa eval`` (``fasteqa.runner.evaluation.finalize``,
 ``fasteqa.bench.metrics``, ``fasteqa.report``); the command line's handlers are in
 ``fasteqa.cli.tables``.
 

@@ -83,7 +83,7 @@ def run_ablation(
     ``say`` gets one line per preset; ``progress(preset)`` returns that run's ``Progress``.
     """
     from fasteqa.bench import load_benchmark
-    from fasteqa.evaluate import plan_evaluation, run_evaluation
+    from fasteqa.runner.evaluation import plan_evaluation, run_evaluation
 
     out = Path(out_dir)
     suites = get_suites(suite)

@@ -182,7 +182,7 @@ def merge_runs(
     ConfigError when a folder is not a run, the shards ran different evaluations (naming the
     first differing field) or ``out_dir`` holds a run (unless ``force``).
     """
-    from fasteqa.evaluate import finalize
+    from fasteqa.runner.evaluation import finalize
 
     paths = [Path(s) for s in shards]
     out = Path(out_dir)

@@ -22,7 +22,7 @@ from typing import Any
 from fasteqa import rundir
 from fasteqa.bench.judge import is_open
 from fasteqa.errors import ConfigError, ModelResponseError
-from fasteqa.evaluate import RunReportWriter, finalize
+from fasteqa.runner.evaluation import RunReportWriter, finalize
 from fasteqa.runner.judging import judge_scorer
 
 
