@@ -160,14 +160,22 @@ def test_fasteqa_judge_changes_only_the_scores(run, server, tmp_path, capsys):
     assert "LLM-Match" in printed
 
 
-def test_a_garbage_reply_is_a_counted_per_row_fallback(run):
-    rows = [r for r in rows_of(run) if r["choices"] is None]
+def test_a_garbage_reply_is_a_counted_per_row_fallback(run, server, tmp_path):
+    # The fake judge answers garbage for the prediction "unknown": one open row of a copy is made to
+    # answer it (whether an episode of the run did so by itself depends on the agent).
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    rows = rows_of(copy)
+    first_open = next(i for i, r in enumerate(rows) if r["choices"] is None)
+    rows[first_open]["prediction"] = "unknown"
+    (copy / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert main(["judge", str(copy), "--judge", "openai", "-q", *model_judge(server)]) == 0
+    rows = [r for r in rows_of(copy) if r["choices"] is None]
     failed = [r for r in rows if r["prediction"] == "unknown"]
-    if not failed:
-        pytest.skip("no episode of this run answered 'unknown'")
+    assert failed and failed[0]["question_id"] == rows[0]["question_id"]  # the row made to say it
     assert all(r["llm_score"] == 1 and r["judge"]["source"] == "failed" for r in failed)
     assert "no 1..5 score in reply" in failed[0]["judge"]["error"]
-    summary = json.loads((run / "summary.json").read_text())
+    summary = json.loads((copy / "summary.json").read_text())
     assert summary["fallbacks"]["judge_failed"] == len(failed) == summary["judge"]["n_failed"]
 
 

@@ -5,21 +5,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from fasteqa.mapping import Mapper
-
-procedural = pytest.importorskip("fasteqa.sim.procedural")
+from fasteqa.sim import procedural
 
 
 def test_recorded_trajectory_in_a_procedural_house():
     from fasteqa.types import Pose
 
-    try:
-        sim = procedural.ProceduralSimulator(2, assets="primitive")
-        sim.reset()
-    except Exception as e:  # noqa: BLE001 - no OpenGL context on this machine
-        pytest.skip(f"procedural simulator unavailable: {e}")
+    # The simulator is part of the core (moderngl on EGL, llvmpipe on a CPU): if it cannot render
+    # here, that is a failure to see, not a reason to skip the map check.
+    sim = procedural.ProceduralSimulator(2, assets="primitive")
+    sim.reset()
     md = sim.metadata
     grid = md.nav_grid
     door = next(d for d in md.doorways if d.kind == "door")

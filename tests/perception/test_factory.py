@@ -124,10 +124,7 @@ def test_importing_the_default_path_does_not_import_model_libraries():
 def test_round_trip_through_the_top_level_config():
     from fasteqa.config import FastEQAConfig
 
-    try:
-        cfg = FastEQAConfig()
-    except ModuleNotFoundError as e:  # another sub-package of the full config is not there yet
-        pytest.skip(f"FastEQAConfig incomplete: {e}")
+    cfg = FastEQAConfig()
     again = FastEQAConfig.from_dict(cfg.to_dict())
     assert again.perception == cfg.perception
     changed = cfg.with_overrides(
