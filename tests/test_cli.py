@@ -307,6 +307,7 @@ def _cli(out: Path, bench: Path) -> subprocess.Popen:
     )
 
 
+@pytest.mark.slow
 def test_kill9_real_eval_and_rerun_gives_the_same_summary(tmp_path):
     """Acceptance with the real CLI, simulator, agent and semantic perception."""
     bench = _generate(tmp_path / "b.jsonl", houses=1, per_house=4)
@@ -383,6 +384,7 @@ def test_log_level_and_run_log(tmp_path, capsys, monkeypatch):
     assert logging.getLogger("fasteqa").handlers == handlers  # main() leaves logging as it found it
 
 
+@pytest.mark.slow
 def test_worker_processes_log_where_the_parent_does(tmp_path):
     """With --workers 2 the workers' debug lines reach stderr and run.log, marked with their pid."""
     bench = _generate(tmp_path / "b.jsonl", houses=1, per_house=2)

@@ -465,6 +465,7 @@ def test_trials_shards_and_limit(tmp_path):
         EvalOptions(trials=0)
 
 
+@pytest.mark.slow
 def test_process_pool_matches_serial_and_reports_steps(tmp_path):
     qs = make_questions(4, with_boom=True)
     serial = run_evaluation(
@@ -483,6 +484,7 @@ def test_process_pool_matches_serial_and_reports_steps(tmp_path):
     assert "4/4 episodes" in text and "step " in text and "success" in text
 
 
+@pytest.mark.slow
 def test_a_dying_worker_fails_only_its_own_episode(tmp_path):
     qs = make_questions(5)
     qs[2] = Question("q002-crash", "procedural:0", "Where?", ("a", "b"), "A", category="location")
@@ -538,6 +540,7 @@ def _eval_subprocess(out: Path, n: int, record: bool, step_s: float) -> subproce
     )
 
 
+@pytest.mark.slow
 def test_kill9_and_rerun_loses_and_duplicates_nothing(tmp_path):
     """Acceptance: kill -9 a running eval at a random moment, rerun the same command."""
     n = 8  # x 2 trials = 16 episodes of ~0.1-0.25 s

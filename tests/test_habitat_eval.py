@@ -157,6 +157,7 @@ def _eval(data, out, *extra):
     return main(["eval", "--benchmark", data["spec"], "--out", str(out), *extra, *CHEAP])
 
 
+@pytest.mark.slow
 def test_hm_eqa_eval_end_to_end_on_two_storeys(data, fake, capsys):
     out = data["tmp"] / "run"
     assert _eval(data, out, "--sim", "habitat", "--hm3d-root", str(data["hm3d"])) == 0
@@ -280,6 +281,7 @@ def test_resolve_simulator_defaults_and_old_run_configs(tmp_path):
     assert rundir.identity_difference(old, habitat) == "simulator: saved 'procedural', now 'habitat'"
 
 
+@pytest.mark.slow
 def test_run_command_in_a_subprocess_with_habitat_sim_on_pythonpath(data, tmp_path):
     """``fasteqa run --scene habitat:SCENE``: the double as a ``habitat_sim`` package on PYTHONPATH,
     the HM3D folder from $FASTEQA_HM3D_ROOT, the start from --start on the main storey."""

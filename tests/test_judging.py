@@ -21,6 +21,8 @@ from fake_openai_server import FakeChatServer, Reply  # noqa: E402
 
 from fasteqa.cli import main  # noqa: E402
 
+pytestmark = pytest.mark.slow  # one shared run of the real agent with worker processes
+
 CHEAP = ["--set", "camera.width=160", "--set", "camera.height=120", "--set", "agent.max_steps=3"]
 CHEAP += ["--set", "agent.spin_views=2"]
 GARBAGE = "I would rather not put a number on it."

@@ -65,6 +65,7 @@ def segment_navigable(sim, p: Pose, q: Pose, step_m: float = 0.05) -> bool:
     return all(sim.is_navigable(p.x + (q.x - p.x) * t, p.y + (q.y - p.y) * t) for t in np.linspace(0, 1, n))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", ["fast-eqa", "fbe", "random"])
 def test_never_walks_through_walls_and_respects_budget(sim, small_config, policy):
     # No stop checks outside the in-room spin, at most 25 steps: enough moves to test, fast enough.
@@ -93,6 +94,7 @@ def test_never_walks_through_walls_and_respects_budget(sim, small_config, policy
     assert all(a.distance_to(b) <= config.agent.max_step_m + 1e-6 for a, b in pairs)
 
 
+@pytest.mark.slow
 def test_memory_bound_holds_over_a_500_step_run():
     config = get_preset("random").with_overrides(
         {

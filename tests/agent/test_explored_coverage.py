@@ -26,6 +26,7 @@ def _check(seeds) -> None:
     assert not short, f"ended 'explored' below {MIN_COVERAGE:.0%} of the reachable floor: {short}"
 
 
+@pytest.mark.slow
 def test_explored_means_covered_ci() -> None:
     _check(range(7000, 7012))
 

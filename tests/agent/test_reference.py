@@ -77,6 +77,7 @@ def test_reference_preset_pins_each_field(dotted, expected):
     assert value_at(get_preset("reference"), dotted) == expected
 
 
+@pytest.mark.slow
 def test_reference_table_is_the_preset_and_every_deviation_differs_from_the_default():
     assert REFERENCE_OVERRIDES == REFERENCE
     default = FastEQAConfig()

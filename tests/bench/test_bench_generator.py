@@ -40,6 +40,7 @@ def _answer_text(row):
     return row["choices"]["ABCD".index(row["answer"])] if row["choices"] else row["answer"]
 
 
+@pytest.mark.slow
 def test_acceptance_figures(bench50, tmp_path):
     rows, _ = bench50
     assert len(rows) >= 450
@@ -174,6 +175,7 @@ def test_ground_truth_matches_the_house(bench50):
     assert n_far >= 0.9 * len(rows)
 
 
+@pytest.mark.slow
 def test_blind_baselines_near_chance(bench50):
     rows, metas = bench50
     test = [r for r in rows if r["choices"]]

@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from fasteqa.rundir import episode_dir_name
 
 HERE = Path(__file__).parent
@@ -31,6 +33,7 @@ def fasteqa(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_toy_members_run_through_fasteqa_eval(tmp_path):
     bench = tmp_path / "toy.txt"
     bench.write_text(
@@ -66,6 +69,7 @@ def test_toy_members_run_through_fasteqa_eval(tmp_path):
     assert summary["success_rate"] == 50.0
 
 
+@pytest.mark.slow
 def test_an_unknown_member_is_one_clear_error(tmp_path):
     run = fasteqa("eval", "--benchmark", "nope:x.txt", "--out", str(tmp_path / "r"), cwd=tmp_path)
     assert run.returncode == 2

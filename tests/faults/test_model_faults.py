@@ -74,6 +74,7 @@ def test_429_with_retry_after_is_honoured(server):
     assert reply.text and server.requests == 2 and time.perf_counter() - t0 >= 0.5
 
 
+@pytest.mark.slow
 def test_defaults_bound_a_dead_server_to_about_a_minute_per_call():
     c = OpenAIConfig()
     assert (1 + c.max_retries) * c.timeout_s <= 60

@@ -67,6 +67,7 @@ def test_a_locked_run_directory_is_refused_naming_the_holder(bench, tmp_path, ca
     assert _eval(bench, out, "--limit", "1") == 0  # released
 
 
+@pytest.mark.slow
 def test_two_concurrent_evals_one_refuses_no_duplicates(bench, tmp_path):
     """Acceptance: two concurrent ``fasteqa eval`` into one directory."""
     out = tmp_path / "run"

@@ -22,6 +22,7 @@ def _eval(bench: Path, out: Path, url: str, *extra: str) -> int:
     return main([*argv, *extra])
 
 
+@pytest.mark.slow
 def test_errors_are_retried_on_resume_and_exit_codes(server, bench, tmp_path, capsys):
     """Acceptance: a run against a server in 500 mode, then the same command against a healthy
     server, leaves zero error rows."""
@@ -121,6 +122,7 @@ def echoed(bench, tmp_path_factory):
             "errors": errors, "sent": sent}  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_echo_server_really_sent_the_key_back(echoed):
     assert echoed["codes"] == (1, 0) and KEY in echoed["sent"]
     assert len(echoed["errors"]) == 2 and all("key ***" in t for t in echoed["errors"].values())
@@ -194,6 +196,7 @@ def test_preflight_stops_a_hanging_endpoint_quickly(server, bench, tmp_path, cap
     assert "pre-flight" in line and "(timeout)" in line and server.url in line
 
 
+@pytest.mark.slow
 def test_malformed_bodies_to_the_parser_fall_back_and_the_episode_runs(server, bench, tmp_path):
     server.mode = "malformed"
     argv = ["eval", "--benchmark", str(bench), "--out", str(tmp_path / "r"), "--quiet", "--limit", "1"]

@@ -78,6 +78,7 @@ def _check_stopped(out: Path, err: str, name: str) -> list[dict]:
     return rows
 
 
+@pytest.mark.slow
 def test_sigterm_to_a_two_worker_run_leaves_no_process_and_keeps_rows(bench, tmp_path):
     """Acceptance: SIGTERM to the parent of a 2-worker run."""
     out = tmp_path / "run"
@@ -96,6 +97,7 @@ def test_sigterm_to_a_two_worker_run_leaves_no_process_and_keeps_rows(bench, tmp
     assert 1 <= len(rows) < 12
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("workers", ["1", "2"])
 def test_sigint_to_the_parent_alone_and_twice_keeps_rows_without_a_traceback(bench, tmp_path, workers):
     out = tmp_path / "run"

@@ -99,6 +99,7 @@ def timed(p: Perception):
     return out, time.perf_counter() - t0
 
 
+@pytest.mark.slow
 def test_concurrent_matches_sequential_and_waits_for_the_slowest_only(server, tmp_path):
     seq, seq_cache = bundle(server, tmp_path, "seq", max_concurrency=1)
     con, con_cache = bundle(server, tmp_path, "con", max_concurrency=4)

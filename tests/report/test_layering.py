@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 
 def _imported(modules: str) -> set[str]:
     code = f"import sys, {modules}; print(' '.join(sorted(sys.modules)))"
@@ -12,6 +14,7 @@ def _imported(modules: str) -> set[str]:
     return set(out.stdout.split())
 
 
+@pytest.mark.slow
 def test_runner_imports_no_report_and_reports_import_no_runner():
     runner = _imported("fasteqa.evaluate, fasteqa.runner.worker, fasteqa.rundir.recorder")
     assert not {m for m in runner if m.startswith("fasteqa.report")}

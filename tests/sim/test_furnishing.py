@@ -42,6 +42,7 @@ def test_specs_cover_every_object_category():
         assert spec.colors is None or set(spec.colors) <= set(palette.OBJECT_COLORS)
 
 
+@pytest.mark.slow
 def test_objects_have_valid_attributes(houses):
     for h in houses:
         ids = [o.id for o in h.objects]
@@ -109,6 +110,7 @@ def test_rooms_get_the_furniture_of_their_type(houses):
     assert not any(c in seen["bathroom"] for c in ("bed", "sofa", "car", "fridge"))
 
 
+@pytest.mark.slow
 def test_chair_counts_vary():
     counts = set()
     for seed in range(120):

@@ -415,6 +415,7 @@ def test_semantic_backend_reads_habitat_labels(sim):
     assert bed > 0.05 and toilet == 0.0  # the toilet is upstairs
 
 
+@pytest.mark.slow
 def test_agent_runs_end_to_end_on_habitat(fake, hm3d_root):
     """The FAST-EQA loop with the semantic backend on an annotated (test-double) HM3D scene."""
     agent_mod = pytest.importorskip("fasteqa.agent")

@@ -149,6 +149,7 @@ def test_invalid_house_config_is_rejected(kwargs, match):
         HouseConfig(**kwargs)
 
 
+@pytest.mark.slow
 def test_200_seeds_every_room_reachable_and_every_doorway_passable():
     """The acceptance check: layout, furnishing and the nav grid of 200 consecutive seeds."""
     for seed in range(200):

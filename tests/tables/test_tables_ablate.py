@@ -33,6 +33,7 @@ def _table_rows(md: str, title: str) -> list[list[str]]:
     return [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
 
 
+@pytest.mark.slow
 def test_table3_fills_every_cell_with_std_and_skips_finished_presets(runs, tmp_path, capsys):
     out = tmp_path / "ablate"
     lines = runs["bench"].read_text().splitlines(keepends=True)
@@ -85,6 +86,7 @@ def _n_rows(path: Path) -> int:
     return len(rundir.read_results(path)) if path.exists() else 0
 
 
+@pytest.mark.slow
 def test_kill9_resumes_without_redoing_finished_presets(tmp_path):
     bench = generate(tmp_path / "b.jsonl", per_house=3, seed=1)
     out = tmp_path / "ablate"

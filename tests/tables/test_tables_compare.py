@@ -40,6 +40,7 @@ def _md_rows(text: str) -> list[list[str]]:
     return [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
 
 
+@pytest.mark.slow
 def test_markdown_and_csv_values_equal_the_summaries(three, capsys):
     assert main(["compare", *map(str, three), "--categories"]) == 0
     text = capsys.readouterr().out
