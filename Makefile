@@ -21,7 +21,7 @@ $(CORE): pyproject.toml | $(BIN)/python
 # `pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu` (TORCH_SPEC below).
 $(DEV): $(CORE)
 	$(BIN)/pip install -q $(TORCH_SPEC)
-	$(BIN)/pip install -q -e '.[dev,hf,openai,ray]'
+	$(BIN)/pip install -q -e '.[dev,hf,openai,ray,train]'
 	touch $(DEV)
 
 setup: $(CORE)

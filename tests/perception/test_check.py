@@ -119,7 +119,7 @@ def test_a_registered_toy_backend_is_selectable_built_and_checked(toy, tmp_path)
     assert not (tmp_path / "c").exists()  # only model backends get a response cache
     assert check_perception(p.target_relevance) == ("target_relevance",)
     assert p.parser.parse("Where is it?").source == "toy"
-    with pytest.raises(ConfigError, match="cannot serve the reasoner role; valid: semantic, openai, hf"):
+    with pytest.raises(ConfigError, match="cannot serve the reasoner role; valid: semantic, learned, openai, hf"):
         PerceptionConfig(reasoner="toy")
 
 
@@ -133,6 +133,7 @@ def test_registry_matches_the_documented_roles():
     assert perception_config.BACKEND_ROLES == {
         "semantic": ROLES,
         "lexical": ("parser", "judge"),
+        "learned": ROLES,  # parser and judge: the lexical ones
         "openai": ROLES,  # target_relevance and room_heatmap only from captions (vision false)
         "hf": (
             "parser",

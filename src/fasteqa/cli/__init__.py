@@ -8,7 +8,8 @@ up (and to each run directory's run.log).
 
 The wing: ``parser`` (arguments and examples), ``choices`` (the names each family offers),
 ``options`` (arguments -> configuration), ``commands`` (eval, run, demo, report), ``judging``
-(judge), ``tools`` (parse, bench), ``tables`` (merge, compare, ablate, export) and ``logs``.
+(judge), ``tools`` (parse, bench), ``perception`` (perception train and evaluate), ``tables``
+(merge, compare, ablate, export) and ``logs``.
 """
 
 from __future__ import annotations
@@ -26,10 +27,10 @@ __all__ = ["build_parser", "main", "parse_overrides", "resolve_config"]
 
 
 def _handler(command: str) -> Callable[..., int | None]:
-    from fasteqa.cli import commands, judging, tables, tools
+    from fasteqa.cli import commands, judging, perception, tables, tools
 
     name = "cmd_" + command.replace("-", "_")
-    for module in (commands, judging, tools):
+    for module in (commands, judging, perception, tools):
         if hasattr(module, name):
             return getattr(module, name)
     return getattr(tables, name)

@@ -303,7 +303,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     if args.questions < 1:
         raise ConfigError(f"--questions must be >= 1, got {args.questions}")
-    config = get_preset("fast-eqa").with_overrides({"seed": 0})
+    from fasteqa.cli.options import perception_overrides
+
+    # The demo runs with no oracle role by default: the learned network reads the pixels.
+    config = get_preset("fast-eqa").with_overrides({"seed": 0, **perception_overrides(args.perception)})
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a run directory")

@@ -26,7 +26,8 @@ LOG_LEVELS = ("debug", "info", "warning", "error")
 EXAMPLES = {
     "demo": """examples:
   fasteqa demo                       # one procedural house, a few questions, report in runs/demo
-  fasteqa demo --seed 3 --out runs/demo3 --questions 3""",
+  fasteqa demo --seed 3 --out runs/demo3 --questions 3
+  fasteqa demo --perception semantic --out runs/demo-oracle   # ground-truth perception (ORACLE)""",
     "run": """examples:
   fasteqa run --scene procedural:7 --question "Where is the sofa?" \
       --choices "kitchen|living room|bedroom|bathroom"
@@ -187,15 +188,25 @@ def build_parser() -> argparse.ArgumentParser:
     from fasteqa.cli.tables import add_table_commands
 
     add_table_commands(subs, _sub, {"sim_args": _sim_args, "common": _common, "spec_list": _spec_list})
+    from fasteqa.cli.perception import add_perception_commands
+
+    add_perception_commands(subs, _sub, _Parser)
     return parser
 
 
 def _add_demo(subs: Any) -> None:
-    p = _sub(subs, "demo", "one procedural house, a handful of questions, FAST-EQA with the semantic backend")
+    p = _sub(subs, "demo", "one procedural house, a handful of questions, FAST-EQA with learned perception")
     p.add_argument("--out", default="runs/demo", help="run directory (default: runs/demo)")
     p.add_argument("--seed", type=int, default=0, help="house seed (default: 0)")
     p.add_argument(
         "--questions", type=int, default=5, help="number of questions, one per category (default: 5)"
+    )
+    p.add_argument(
+        "--perception",
+        default="semantic",
+        metavar="BACKEND",
+        help="perception backend for every role (default: learned, no oracle role; semantic: the "
+        "ground-truth oracle)",
     )
     _common(p)
 

@@ -115,7 +115,7 @@ class NoiseConfig:
 @dataclass(frozen=True)
 class PerceptionConfig:
     """Which backend serves each perception role (a name of ``registry.BACKENDS``: ``semantic``,
-    ``lexical``, ``openai``, ``hf``, ...), and the backends' settings."""
+    ``lexical``, ``learned``, ``openai``, ``hf``, ...), and the backends' settings."""
 
     parser: str = "semantic"
     """Question parser backend (``semantic`` and ``lexical`` both use the lexical parser)."""
@@ -150,6 +150,9 @@ class PerceptionConfig:
     hf: Any = _lazy("hf")
     """Settings of the ``hf`` backend (``hf.backend.HFConfig``); None until a model is named. Its
     ``room_vocabulary`` is kept equal to ``perception.room_vocabulary``."""
+    learned: Any = _lazy("learned")
+    """Settings of the ``learned`` backend (``learned.backend.LearnedConfig``: the model file,
+    threads, how perceived segments are fused; the semantic rules applied to perceived facts)."""
     cache_dir: str | None = None
     """Directory of the on-disk model response cache; None = no cache."""
 

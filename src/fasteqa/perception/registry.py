@@ -125,6 +125,14 @@ register_backend(
     "vocabulary look-up parser and judge (no model)",
 )
 register_backend(
+    "learned",
+    "fasteqa.perception.learned.backend:LearnedBackend",
+    ROLES,  # parser and judge: the lexical ones (neither reads the scene)
+    "fasteqa.perception.learned.backend:LearnedConfig",
+    "a compact network trained on rendered procedural views: pixels only, not an oracle "
+    "(onnxruntime; the default model ships with the package)",
+)
+register_backend(
     "openai",
     "fasteqa.perception.openai.backend:OpenAIBackend",
     ROLES,  # target_relevance and room_heatmap only from captions (OpenAIConfig.servable_roles)

@@ -120,6 +120,12 @@ register_suite(
     ],
     setting="field at the reference value",
 )
+register_suite(
+    "methods",
+    "Methods on the shared stack: FAST-EQA, frontier exploration, Explore-EQA and the blind answer",
+    [("fast-eqa", "fast-eqa"), ("fbe", "fbe"), ("explore-eqa", "explore-eqa"), ("blind", "blind")],
+    setting="method",
+)
 _BUDGET = AgentConfig.budget_factor  # the reference's, our default: the plain presets
 register_suite(
     "budget",

@@ -1,0 +1,1 @@
+"""The ``learned`` perception backend: a compact network trained on rendered procedural views."""
