@@ -31,12 +31,17 @@ def _resolve(name: str) -> str:
     return name
 
 
+def _type_checking(node: ast.stmt) -> bool:
+    """``if TYPE_CHECKING:``: imports for annotations only, never run."""
+    return isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+
+
 def _imports(module: str, top_level_only: bool = False) -> set[str]:
     tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
     nodes = tree.body if top_level_only else list(ast.walk(tree))
-    if top_level_only:  # module-level code, also inside ``try`` / ``if`` blocks
+    if top_level_only:  # module-level code, also inside ``try`` / ``if`` blocks (not TYPE_CHECKING's)
         nodes = [n for top in tree.body if not isinstance(top, (ast.FunctionDef, ast.ClassDef,
-                 ast.AsyncFunctionDef)) for n in ast.walk(top)]  # fmt: skip
+                 ast.AsyncFunctionDef)) and not _type_checking(top) for n in ast.walk(top)]  # fmt: skip
     out: set[str] = set()
     package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
     for node in nodes:

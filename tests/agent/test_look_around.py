@@ -11,6 +11,7 @@ import pytest
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.exploration import Action
 from fasteqa.agent.local import LocalRelevance
+from fasteqa.agent.stopping import MemoryStop
 from fasteqa.mapping import MappingConfig
 from fasteqa.mapping.maps import Maps2D
 from fasteqa.records import ActionKind, StepType
@@ -24,7 +25,8 @@ def _ctx(explored: np.ndarray, yaw: float = 0.0):
     obs = Observation(np.zeros((120, 160, 3), np.uint8), np.ones((120, 160), np.float32), np.eye(4),
                       np.array([[fx, 0, 80], [0, fx, 60], [0, 0, 1.0]]), Pose(5.0, 5.0, yaw))
     mapper = SimpleNamespace(maps=maps, config=MappingConfig())
-    return SimpleNamespace(obs=obs, pose=SimpleNamespace(x=5.0, y=5.0, yaw_rad=yaw), mapper=mapper)
+    pose = SimpleNamespace(x=5.0, y=5.0, yaw_rad=yaw)
+    return SimpleNamespace(obs=obs, pose=pose, mapper=mapper, stop=MemoryStop())
 
 
 def _local(**overrides) -> LocalRelevance:

@@ -6,6 +6,7 @@ import numpy as np
 
 from fasteqa.agent.agent import Agent
 from fasteqa.agent.exploration import Action
+from fasteqa.agent.policy import BasePolicy
 from fasteqa.perception.factory import build_perception
 from fasteqa.records import ActionKind, StepType
 from fasteqa.sim.procedural import ProceduralSimulator
@@ -15,7 +16,7 @@ START = Pose(7.347, 7.588, 0.0)  # house 0's bedroom; straight south is a wall, 
 GOAL = (7.05, 4.05)  # the hallway behind that wall
 
 
-class StraightTry:
+class StraightTry(BasePolicy):
     """Tries the straight detached-floor move to GOAL once, then notes what the map says of it."""
 
     name, explores = "straight-try", True
@@ -25,9 +26,6 @@ class StraightTry:
 
     def reset(self, task, seed):
         self.tries = 0
-
-    def observe(self, ctx):
-        pass
 
     def decide(self, ctx):
         if self.tries == 0:

@@ -16,6 +16,7 @@ from fasteqa.agent.memory import BoundedMemory
 from fasteqa.agent.policy import FastEQAPolicy
 from fasteqa.agent.reference import DEVIATIONS, REFERENCE_OVERRIDES
 from fasteqa.agent.registry import get_preset
+from fasteqa.agent.stopping import stop_trigger
 from fasteqa.agent.weighted_frontiers import ValueWeightedFrontiers
 from fasteqa.config import FastEQAConfig
 from fasteqa.errors import ConfigError
@@ -341,6 +342,8 @@ def test_local_stop_query_without_local_steps_asks_only_in_the_spin(sim, small_c
 
 def test_post_local_step_asks_to_stop_in_local_mode_only():
     class Scripted:
+        ask_stop_next = False  # LocalRelevance's: a look-around that ended without a turn
+
         def __init__(self, actions):
             self.actions = list(actions)
 
@@ -361,7 +364,8 @@ def test_post_local_step_asks_to_stop_in_local_mode_only():
     for mode, expected in (("local", True), ("memory", False)):
         cfg = AgentConfig(stop_query=mode)
         policy = FastEQAPolicy(DoorwayFrontiers(), Scripted([spin, walk, walk]), cfg)
-        asks = [policy.decide(None).ask_stop for _ in range(3)]
+        ctx = SimpleNamespace(stop=stop_trigger(cfg))  # the episode's trigger, from the config
+        asks = [policy.decide(ctx).ask_stop for _ in range(3)]
         assert asks == [True, expected, False]
 
 

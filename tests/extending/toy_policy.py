@@ -6,12 +6,14 @@ from __future__ import annotations
 import math
 
 from fasteqa.agent.exploration import move_along
-from fasteqa.agent.policy import Action
+from fasteqa.agent.policy import Action, BasePolicy
 from fasteqa.agent.registry import register_policy
 from fasteqa.records import ActionKind
 
 
-class TurnAndStep:
+class TurnAndStep(BasePolicy):
+    """BasePolicy gives the members it does not write (observe, spin_view) no-op defaults."""
+
     name = "turn-and-step"
     explores = True
 
@@ -20,9 +22,6 @@ class TurnAndStep:
 
     def reset(self, task, seed):
         self.turn = True
-
-    def observe(self, ctx):
-        pass
 
     def decide(self, ctx):
         self.turn = not self.turn

@@ -6,9 +6,12 @@ from collections import Counter
 
 from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.episode_state import Episode, StageTimer
+from fasteqa.agent.memory import MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Policy
 from fasteqa.agent.question import parse_question
+from fasteqa.agent.registry import check_policy
+from fasteqa.agent.stopping import StopTrigger, check_stop_trigger, stop_trigger
 from fasteqa.mapping import Mapper, MappingConfig
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, Perception
 from fasteqa.records import ActionKind, EpisodeResult
@@ -17,7 +20,11 @@ from fasteqa.types import EpisodeTask
 
 
 class Agent:
-    """Runs one episode per ``run`` call. Collaborators come in through the constructor."""
+    """Runs one episode per ``run`` call. Collaborators come in through the constructor: the
+    policy, perception, the stop trigger (when the stop decider is asked; default: the one
+    ``config.stop_query`` names, ``agent.stopping``) and the memory scorer (how a view's target
+    and question relevance mix into its memory score; default: ``MemoryScorer(config.memory.lam)``).
+    """
 
     def __init__(
         self,
@@ -28,7 +35,10 @@ class Agent:
         room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY,
         seed: int = 0,
         camera_height_m: float = 1.5,
+        stop: StopTrigger | None = None,
+        memory_scorer: MemoryScorer | None = None,
     ):
+        check_policy(policy)
         self.policy = policy
         self.perception = perception
         self.config = config
@@ -37,6 +47,9 @@ class Agent:
         self.seed = seed
         self.camera_height_m = camera_height_m
         """The camera's height above the floor: where the agent's own map puts the floor."""
+        self.stop = stop if stop is not None else stop_trigger(config)
+        check_stop_trigger(self.stop)
+        self.memory_scorer = memory_scorer if memory_scorer is not None else MemoryScorer(config.memory.lam)
 
     def budget_area_m2(self, sim: Simulator) -> float:
         """The area (m²) the step budget of an episode in ``sim`` is computed from."""
@@ -86,6 +99,8 @@ class Agent:
             observer,
             budget_area_m2=self.budget_area_m2(sim),
             parse_time_s=parse_time_s,
+            stop=self.stop,
+            memory_scorer=self.memory_scorer,
         )
         if self.policy.explores:
             ep.spin()  # a 360° spin seeds the map (counted and stop-checked by default)

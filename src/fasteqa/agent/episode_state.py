@@ -15,9 +15,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fasteqa.agent.config import AgentConfig
-from fasteqa.agent.memory import BoundedMemory
+from fasteqa.agent.memory import BoundedMemory, MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
+from fasteqa.agent.stopping import StopTrigger, stop_trigger
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
 from fasteqa.perception.shared.concurrent import sense_view
@@ -77,13 +78,16 @@ class Episode:
         observer: EpisodeObserver | None = None,
         budget_area_m2: float | None = None,
         parse_time_s: float = 0.0,
+        stop: StopTrigger | None = None,
+        memory_scorer: MemoryScorer | None = None,
     ):
         self.sim, self.task, self.parsed, self.obs = sim, task, parsed, obs
         self.perception, self.policy, self.config, self.mapper = perception, policy, config, mapper
         self.budget, self.room_vocabulary, self.observer = budget, room_vocabulary, observer
         self.timer, self.calls = timer, calls
         self.budget_area_m2, self.parse_time_s = budget_area_m2, parse_time_s
-        self.memory = BoundedMemory(len(parsed.targets), config.memory)
+        self.stop = stop if stop is not None else stop_trigger(config)
+        self.memory = BoundedMemory(len(parsed.targets), config.memory, memory_scorer)
         self.records: list[StepRecord] = []
         self.steps = 0  # steps counted toward the budget (spin views too when they count)
         self.path_length_m = 0.0
@@ -118,7 +122,7 @@ class Episode:
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
         scores = tuple(float(c) for c in clip)
         ctx = StepContext(
-            self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t, scores, float(vqa)
+            self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t, scores, float(vqa), self.stop
         )
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
@@ -142,17 +146,12 @@ class Episode:
             return obstruction(self.obs, self.config) or self.policy.decide(ctx)
 
     def stop_requested(self, action: Action) -> bool:
-        """Ask the stop decider when the policy wants it (inside a relevant room) or when the
-        memory just gained a view that scores well; True when it says the memory suffices (or,
-        for an action with ``stop_confidence``, when its confidence reaches that)."""
-        cfg = self.config
-        if cfg.stop_query == "local":  # the reference: asked by the policy, in a relevant room
-            ask = action.ask_stop and self._relevant_in_view()
-        else:
-            ask = action.ask_stop or (
-                self._memory_changed and self.memory.best_score() >= cfg.stop_check_min_score
-            )
-        if not ask or self.steps < cfg.min_steps_before_stop:
+        """Ask the stop decider when the stop trigger says so (``agent.stopping``: the policy
+        wants it, the memory just gained a view that scores well, ...); True when it says the
+        memory suffices (or, for an action with ``stop_confidence``, when its confidence reaches
+        that)."""
+        ask = self.stop.asks(action, self._relevant_in_view(), self._memory_changed, self.memory.best_score())
+        if not ask or self.steps < self.config.min_steps_before_stop:
             return False
         with self.timer("reasoning"):
             decision = self.perception.reasoner.should_stop(
@@ -184,11 +183,9 @@ class Episode:
             if counted and self.steps >= self.budget:
                 return
             rooms = [d.room for d in self.sense().rooms_seen]
-            # stop_query "local": asked only when the one room in view is relevant (the reference)
-            one_relevant = len(rooms) == 1 and rooms[0] in self.parsed.rooms
-            ask = self.config.stop_query == "local" and one_relevant
+            ask = self.stop.in_spin(rooms, self.parsed)
             spin = Action(ActionKind.TURN, StepType.SPIN, turn_rad=2 * math.pi / views, ask_stop=ask)
-            if counted and hasattr(self.policy, "spin_view"):
+            if counted:
                 spin = self.policy.spin_view(spin)  # e.g. Explore-EQA asks to stop at every step
             if counted and self.stop_requested(spin):
                 return

@@ -10,12 +10,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from dataclasses import dataclass
-from typing import Protocol
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
 
+from fasteqa.agent.stopping import MemoryStop, StopTrigger
+from fasteqa.errors import ConfigError
 from fasteqa.mapping import Frontier, Mapper, PlannedPath
 from fasteqa.mapping.frontiers import frontier_clusters
 from fasteqa.perception.base import RoomDetection
@@ -63,6 +64,9 @@ class StepContext:
     """The view's relevance to each target (the ``target_relevance`` role), in [0, 1]."""
     question_relevance: float | None = None
     """p("yes") that the view suffices to answer (the ``question_relevance`` role); None: unknown."""
+    stop: StopTrigger = field(default_factory=MemoryStop)
+    """The episode's stop trigger (``Agent(stop=...)``): a policy reads its
+    ``asks_after_look_around``."""
 
     def timed(self, stage: str) -> AbstractContextManager:
         return self.timer(stage) if self.timer is not None else nullcontext()
@@ -93,14 +97,52 @@ def cut_path(waypoints_xy: np.ndarray, max_length_m: float) -> np.ndarray:
 # ----------------------------------------------------------------------------- global strategies
 
 
-class FrontierStrategy(Protocol):
-    """Where global exploration heads next."""
+class FrontierStrategy:
+    """Where global exploration heads next: the base class of the strategies ``FastEQAPolicy``
+    drives (``candidates`` is the one member to write; the hooks default to doing nothing).
 
-    name: str
+    Per episode the policy calls ``reset`` once; per global step ``locate`` (where the agent is),
+    ``prefer`` (where relevant rooms were seen, when the policy has a local relevance step) before
+    ``candidates``, and ``chosen`` with the step taken. ``check_strategy`` checks a strategy."""
+
+    name: str = "strategy"
 
     def candidates(self, mapper: Mapper) -> Iterable[Frontier]:
         """Goals best first (empty when the house is explored); may be lazy."""
-        ...
+        raise NotImplementedError(f"{type(self).__name__} must implement candidates(mapper)")
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """A new episode; ``rng`` is its own seeded stream (the same seed and question give the
+        same draws in any order)."""
+
+    def locate(self, here: tuple[float, float]) -> None:
+        """Where the agent is (world metres), before each global step."""
+
+    def prefer(self, sightings: Sequence[tuple[float, float]]) -> None:
+        """Where rooms relevant to the question were seen from outside (world metres)."""
+
+    def chosen(self, action: Action) -> None:
+        """The global step just taken (a move toward one of the candidates, or "done")."""
+
+
+STRATEGY_HOOKS = ("candidates", "reset", "locate", "prefer", "chosen")
+"""The methods ``FastEQAPolicy`` calls on its strategy (``FrontierStrategy``)."""
+
+
+def check_strategy(strategy: object) -> None:
+    """Raise ``ConfigError`` naming what ``strategy`` lacks of ``FrontierStrategy`` (a ``name``
+    and the ``STRATEGY_HOOKS``; subclass it for the no-op defaults)."""
+    missing = [h for h in STRATEGY_HOOKS if not callable(getattr(type(strategy), h, None))]
+    if not isinstance(getattr(strategy, "name", None), str):
+        missing.insert(0, "name")
+    if missing:
+        raise ConfigError(
+            f"frontier strategy {type(strategy).__name__} lacks {', '.join(missing)}: subclass "
+            "fasteqa.agent.exploration.FrontierStrategy (its hooks default to doing nothing)"
+        )
+    if type(strategy).candidates is FrontierStrategy.candidates:
+        name = type(strategy).__name__
+        raise ConfigError(f"frontier strategy {name} does not implement candidates(mapper)")
 
 
 def leads_somewhere(
@@ -119,12 +161,13 @@ def leads_somewhere(
 _SAME_GOAL_M = 0.6  # a frontier this near last step's goal is that goal
 
 
-class DoorwayFrontiers:
+class DoorwayFrontiers(FrontierStrategy):
     """FAST-EQA's global relevance: narrow openings first, frontiers when none is left.
 
-    ``prefer`` (set by the policy each step) holds where rooms relevant to the question were seen
-    from outside; an opening's score gains ``prefer_weight / (1 + distance to the nearest one)``
-    (metres), so the agent heads for the opening that leads toward the relevant room.
+    ``preferred`` (given by the policy each step through ``prefer``) holds where rooms relevant to
+    the question were seen from outside; an opening's score gains ``prefer_weight / (1 + distance
+    to the nearest one)`` (metres), so the agent heads for the opening that leads toward the
+    relevant room.
 
     ``commit``: the doorway chosen last (``committed``, set by the policy through ``chosen``) is
     offered first until it is visited, as the reference keeps its target until reached.
@@ -145,22 +188,36 @@ class DoorwayFrontiers:
         hysteresis: float = 0.0,
     ):
         self.prefer_weight = prefer_weight
-        self.prefer: list[tuple[float, float]] = []
+        self.preferred: Sequence[tuple[float, float]] = []
         self.commit, self.filter_leads, self.fallback = commit, leads_somewhere, fallback
         self.committed: tuple[float, float] | None = None
         self.distance_weight = distance_weight
-        self.here: tuple[float, float] | None = None  # the agent, set by the policy each step
+        self.here: tuple[float, float] | None = None  # the agent, given by the policy each step
         self.hysteresis = hysteresis
         self.last: tuple[str, tuple[float, float]] | None = None  # (kind, goal) of the last global step
 
+    def reset(self, rng: np.random.Generator) -> None:
+        """A new episode: no committed doorway, no last goal; the fallback gets ``rng``."""
+        self.forget_goals()
+        if self.fallback is not None:
+            self.fallback.reset(rng)
+
     def forget_goals(self) -> None:
-        """A new episode: no committed doorway, no last goal."""
+        """No committed doorway, no last goal."""
         self.committed = self.last = None
 
+    def locate(self, here: tuple[float, float]) -> None:
+        if self.fallback is not None:
+            self.fallback.locate(here)
+        self.here = here
+
+    def prefer(self, sightings: Sequence[tuple[float, float]]) -> None:
+        self.preferred = sightings
+
     def _bonus(self, f: Frontier) -> float:
-        if not self.prefer or self.prefer_weight <= 0:
+        if not self.preferred or self.prefer_weight <= 0:
             return 0.0
-        d = min(math.dist(f.center_xy, p) for p in self.prefer)
+        d = min(math.dist(f.center_xy, p) for p in self.preferred)
         return self.prefer_weight / (1.0 + d)
 
     def _cost(self, f: Frontier, farthest_m: float | None) -> float:
@@ -177,9 +234,8 @@ class DoorwayFrontiers:
         self.committed = action.frontier_xy if self.commit and doorway else None
         moved = action.kind == ActionKind.MOVE and action.frontier_xy is not None
         self.last = ("doorway" if doorway else "frontier", action.frontier_xy) if moved else None
-        if self.fallback is not None and hasattr(self.fallback, "committed"):
-            frontier = action.kind == ActionKind.MOVE and action.step_type == StepType.FRONTIER
-            self.fallback.committed = action.frontier_xy if frontier else None
+        if self.fallback is not None:
+            self.fallback.chosen(action)
 
     def candidates(self, mapper: Mapper) -> Iterator[Frontier]:
         if self.committed is not None:
@@ -191,7 +247,7 @@ class DoorwayFrontiers:
         far = None  # the farthest opening's distance, when travel cost orders them
         if self.distance_weight > 0 and self.here is not None and len(doors) > 1:
             far = max(math.dist(f.center_xy, self.here) for f in doors)
-        if (self.prefer and self.prefer_weight > 0) or far is not None:
+        if (self.preferred and self.prefer_weight > 0) or far is not None:
             doors.sort(key=lambda f: -(f.score + self._bonus(f) - self._cost(f, far)))
         yield from doors
         if self.fallback is not None:
@@ -209,7 +265,7 @@ class DoorwayFrontiers:
         return [same[0], *(f for f in frontiers if f is not same[0])]
 
 
-class PlainFrontiers:
+class PlainFrontiers(FrontierStrategy):
     """Frontier-based exploration (the FBE baseline and the "without doorways" ablation)."""
 
     name = "frontiers"

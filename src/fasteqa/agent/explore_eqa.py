@@ -14,7 +14,6 @@ for fast-eqa and fbe: ``FastEQAPolicy`` with this strategy and no local relevanc
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from fasteqa.agent.exploration import Action, StepContext
 from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
-from fasteqa.agent.policy import FastEQAPolicy
+from fasteqa.agent.policy import BasePolicy, FastEQAPolicy
 from fasteqa.agent.weighted_frontiers import (  # noqa: F401 - re-exported
     ValueWeightedFrontiers,
     frontier_log_weights,
@@ -40,7 +39,7 @@ if TYPE_CHECKING:
 
 
 @dataclass
-class ExploreEQAPolicy:
+class ExploreEQAPolicy(BasePolicy):
     """Explore-EQA: value-map-weighted frontier sampling, confidence stopping (module docstring)."""
 
     base: FastEQAPolicy
@@ -52,11 +51,11 @@ class ExploreEQAPolicy:
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
-        # Per-episode stream: the same seed and question give the same draws in any order.
-        self.rng = np.random.default_rng([seed, zlib.crc32(task.question_id.encode())])
         self.values.reset()
-        self.strategy.reset(self.rng)
+        # The strategy gets the per-episode stream (the same seed and question give the same
+        # draws in any order) from the base policy's reset.
         self.base.reset(task, seed)
+        self.rng = self.strategy.rng
 
     def observe(self, ctx: StepContext) -> None:
         """Project the view's p("yes") onto the cells it sees."""
@@ -79,7 +78,7 @@ class ExploreEQAPolicy:
 
     def decide(self, ctx: StepContext) -> Action:
         s = self.strategy
-        s.here = (ctx.pose.x, ctx.pose.y)
+        s.locate((ctx.pose.x, ctx.pose.y))
         s.use_value = ctx.step >= self.config.value_free_steps
         if not self.config.commit:
             s.committed = None

@@ -23,6 +23,7 @@ from fasteqa.agent.exploration import (
     FrontierStrategy,
     PlainFrontiers,
     StepContext,
+    check_strategy,
     detached_floor_step,
     global_step,
     move_along,
@@ -40,6 +41,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Action",
+    "BasePolicy",
     "BlindPolicy",
     "DoorwayFrontiers",
     "FastEQAPolicy",
@@ -54,6 +56,9 @@ __all__ = [
 
 
 class Policy(Protocol):
+    """What the agent loop calls on a policy (``check_policy`` in ``fasteqa.agent.registry``
+    checks it; ``BasePolicy`` gives the no-op defaults of everything but ``decide``)."""
+
     name: str
     explores: bool
 
@@ -67,13 +72,40 @@ class Policy(Protocol):
 
     def decide(self, ctx: StepContext) -> Action: ...
 
-    # Optional: ``spin_view(action) -> Action`` adjusts each counted view of the initial spin
-    # (its stop query), as ``decide`` does for exploration steps; see ExploreEQAPolicy.
+    def spin_view(self, action: Action) -> Action:
+        """Adjust each counted view of the initial spin (its stop query), as ``decide`` does for
+        exploration steps (ExploreEQAPolicy asks to stop at every one)."""
+        ...
+
+
+POLICY_MEMBERS = ("reset", "observe", "decide", "spin_view")
+"""The methods of ``Policy`` (besides the attributes ``name`` and ``explores``)."""
+
+
+class BasePolicy:
+    """No-op defaults for a ``Policy``: subclass it and write ``decide``."""
+
+    name: str = "policy"
+    explores: bool = True
+
+    def reset(self, task: EpisodeTask, seed: int) -> None:
+        """Nothing to forget."""
+
+    def observe(self, ctx: StepContext) -> None:
+        """Nothing to see."""
+
+    def decide(self, ctx: StepContext) -> Action:
+        raise NotImplementedError(f"{type(self).__name__} must implement decide(ctx)")
+
+    def spin_view(self, action: Action) -> Action:
+        """The spin view as the loop made it."""
+        return action
 
 
 @dataclass
-class FastEQAPolicy:
-    """Local relevance when a relevant room is in view, else global exploration."""
+class FastEQAPolicy(BasePolicy):
+    """Local relevance when a relevant room is in view, else global exploration. The strategy's
+    hooks (``FrontierStrategy``) are called every global step; ``check_strategy`` runs at build."""
 
     strategy: FrontierStrategy
     local: LocalRelevance | None
@@ -86,6 +118,9 @@ class FastEQAPolicy:
 
     _after_local: bool = False
 
+    def __post_init__(self) -> None:
+        check_strategy(self.strategy)
+
     def reset(self, task: EpisodeTask, seed: int) -> None:
         self._turns_left = 0
         self._second_looks = 0
@@ -93,14 +128,8 @@ class FastEQAPolicy:
         self._look_spots.clear()
         if self.local is not None:
             self.local.reset()
-        fallback = getattr(self.strategy, "fallback", None)
-        if fallback is not None:  # a sampling fallback: one seeded stream per episode
-            fallback.reset(np.random.default_rng([seed, zlib.crc32(task.question_id.encode())]))
-            fallback.use_value = False
-        if isinstance(self.strategy, DoorwayFrontiers):
-            self.strategy.forget_goals()
-        elif hasattr(self.strategy, "committed"):
-            self.strategy.committed = None
+        # one seeded stream per episode (a sampling strategy or fallback draws from it)
+        self.strategy.reset(np.random.default_rng([seed, zlib.crc32(task.question_id.encode())]))
 
     def observe(self, ctx: StepContext) -> None:
         if self.local is not None:
@@ -108,25 +137,21 @@ class FastEQAPolicy:
 
     def decide(self, ctx: StepContext) -> Action:
         action = self._decide(ctx)
-        if getattr(self.local, "ask_stop_next", False):  # a look-around that ended without a turn
+        if self.local is not None and self.local.ask_stop_next:  # a look-around ended without a turn
             self.local.ask_stop_next = False
             action = replace(action, ask_stop=True)
-        # stop_query "local": the step right after an in-room look-around asks to stop too.
+        # The episode's stop trigger may want the step right after an in-room look-around to ask
+        # to stop too (the reference's).
         spin = action.step_type == StepType.LOCAL_SPIN
-        if self.config.stop_query == "local" and self._after_local and not spin:
+        if ctx.stop.asks_after_look_around and self._after_local and not spin:
             action = replace(action, ask_stop=True)
         self._after_local = spin
         return action
 
     def _global(self, ctx: StepContext) -> Action:
-        fallback = getattr(self.strategy, "fallback", None)
-        if fallback is not None:
-            fallback.here = (ctx.pose.x, ctx.pose.y)
-        if hasattr(self.strategy, "here"):
-            self.strategy.here = (ctx.pose.x, ctx.pose.y)
+        self.strategy.locate((ctx.pose.x, ctx.pose.y))
         action = global_step(ctx.mapper, self.strategy, ctx.pose, self.config.max_step_m)
-        if hasattr(self.strategy, "chosen"):
-            self.strategy.chosen(action)
+        self.strategy.chosen(action)
         return action
 
     def _decide(self, ctx: StepContext) -> Action:
@@ -134,8 +159,7 @@ class FastEQAPolicy:
             action = self.local.decide(ctx)
             if action is not None:
                 return action
-            if hasattr(self.strategy, "prefer"):
-                self.strategy.prefer = self.local.sightings()
+            self.strategy.prefer(self.local.sightings())
         action = self._global(ctx)
         if action.kind != ActionKind.DONE:
             self._turns_left = 0
@@ -186,7 +210,7 @@ class FastEQAPolicy:
 
 
 @dataclass
-class RandomPolicy:
+class RandomPolicy(BasePolicy):
     """Random reachable waypoints (baseline)."""
 
     config: AgentConfig
@@ -215,7 +239,7 @@ class RandomPolicy:
 
 
 @dataclass
-class BlindPolicy:
+class BlindPolicy(BasePolicy):
     """Answers without exploring (baseline: measures what the question alone gives away)."""
 
     name: str = "blind"
@@ -241,7 +265,7 @@ def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPoli
     if a.doorway_frontiers:
         fallback = None
         if a.frontier_fallback == "weighted":  # Explore-EQA's sampler, no value map (the reference)
-            fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa)
+            fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa, value_terms=False)
         strategy = DoorwayFrontiers(
             a.room_prior_weight, a.doorway_commit, a.doorway_leads_somewhere, fallback,
             a.doorway_distance_weight, a.frontier_hysteresis,

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from fasteqa.agent.reference import DEVIATIONS, REFERENCE_OVERRIDES
+from fasteqa.errors import ConfigError
 from fasteqa.registry import Registry, load_target
 
 if TYPE_CHECKING:
@@ -57,8 +58,38 @@ def get_preset(name: str) -> FastEQAConfig:
 
 
 def build_policy(config: FastEQAConfig, perception: Any) -> Any:
-    """The policy ``config.policy`` names, with its strategies injected."""
-    return POLICIES.load(config.policy)(config, perception)
+    """The policy ``config.policy`` names, with its strategies injected; checked
+    (``check_policy``), so that a policy missing a member fails here, not mid-episode."""
+    policy = POLICIES.load(config.policy)(config, perception)
+    check_policy(policy)
+    return policy
+
+
+def check_policy(policy: object) -> None:
+    """Raise ``ConfigError`` naming what ``policy`` lacks of ``fasteqa.agent.policy.Policy``: a
+    ``name`` (str), ``explores`` (bool) and the methods ``reset``, ``observe``, ``decide`` and
+    ``spin_view`` (``BasePolicy`` has no-op defaults for all but ``decide``). A policy with a
+    ``FastEQAPolicy`` (or one wrapping it as ``base``) has its frontier strategy checked too
+    (``fasteqa.agent.exploration.check_strategy``)."""
+    from fasteqa.agent.exploration import check_strategy
+    from fasteqa.agent.policy import POLICY_MEMBERS, BasePolicy, FastEQAPolicy
+
+    kind = type(policy).__name__
+    missing = [m for m in POLICY_MEMBERS if not callable(getattr(type(policy), m, None))]
+    if not isinstance(getattr(policy, "name", None), str):
+        missing.insert(0, "name (a str)")
+    if not isinstance(getattr(policy, "explores", None), bool):
+        missing.insert(1 if missing and missing[0].startswith("name") else 0, "explores (a bool)")
+    if missing:
+        raise ConfigError(
+            f"policy {kind} lacks {', '.join(missing)}: subclass fasteqa.agent.policy.BasePolicy "
+            "(its members default to doing nothing) and write decide(ctx)"
+        )
+    if isinstance(policy, BasePolicy) and type(policy).decide is BasePolicy.decide:
+        raise ConfigError(f"policy {kind} does not implement decide(ctx)")
+    for base in (policy, getattr(policy, "base", None)):  # ExploreEQAPolicy wraps a FastEQAPolicy
+        if isinstance(base, FastEQAPolicy):
+            check_strategy(base.strategy)
 
 
 register_policy("fast-eqa", "fasteqa.agent.policy:build_fast_eqa", "doorway frontiers + local room relevance")

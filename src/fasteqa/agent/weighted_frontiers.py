@@ -14,10 +14,11 @@ import math
 
 import numpy as np
 
-from fasteqa.agent.exploration import leads_somewhere
+from fasteqa.agent.exploration import Action, FrontierStrategy, leads_somewhere
 from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
 from fasteqa.mapping import Frontier, Mapper
 from fasteqa.mapping.value_map import ValueMap
+from fasteqa.records import ActionKind, StepType
 
 
 def normal_into_unexplored(explored: np.ndarray, cell: tuple[int, int], radius: int = 10) -> np.ndarray:
@@ -94,25 +95,36 @@ def sample_order(log_weights: np.ndarray, rng: np.random.Generator) -> np.ndarra
     return np.argsort(-keys, kind="stable")
 
 
-class ValueWeightedFrontiers:
+class ValueWeightedFrontiers(FrontierStrategy):
     """A ``FrontierStrategy``: the committed goal first, then the map's frontiers in sampled order.
 
-    The policy sets ``here`` (the agent's position), ``use_value`` and ``committed`` each step;
+    ``here`` (the agent's position, through ``locate``) and ``committed`` (the frontier walked
+    toward on the last frontier step, through ``chosen``) follow the policy; the explore-eqa
+    policy also sets ``use_value`` each step. ``value_terms``: whether an episode starts with the
+    value terms on (False: the reference's fallback, which never fills the value map).
     ``last_weights`` holds the frontiers and log weights of the last draw (reports, tests)."""
 
     name = "value-weighted-frontiers"
 
-    def __init__(self, values: ValueMap, config: ExploreEQAConfig):
-        self.values, self.config = values, config
+    def __init__(self, values: ValueMap, config: ExploreEQAConfig, value_terms: bool = True):
+        self.values, self.config, self.value_terms = values, config, value_terms
         self.rng = np.random.default_rng(0)
         self.here: tuple[float, float] = (0.0, 0.0)
-        self.use_value = True
+        self.use_value = value_terms
         self.committed: tuple[float, float] | None = None
         self.last_weights: list[tuple[Frontier, float]] = []
 
     def reset(self, rng: np.random.Generator) -> None:
-        self.rng, self.committed, self.use_value = rng, None, True
+        self.rng, self.committed, self.use_value = rng, None, self.value_terms
         self.last_weights = []
+
+    def locate(self, here: tuple[float, float]) -> None:
+        self.here = here
+
+    def chosen(self, action: Action) -> None:
+        """Keep the frontier of a frontier move as the goal offered first next time."""
+        frontier = action.kind == ActionKind.MOVE and action.step_type == StepType.FRONTIER
+        self.committed = action.frontier_xy if frontier else None
 
     def candidates(self, mapper: Mapper):
         maps = mapper.maps

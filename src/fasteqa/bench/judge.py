@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 from fasteqa.errors import ConfigError, DataFormatError, ModelResponseError
-from fasteqa.perception.base import Judge
+from fasteqa.perception.base import Judge, judge_kind_of, judge_prompt_of
 from fasteqa.scrub import scrub as scrub_text
 
 REQUIRED_PLACEHOLDERS = ("question", "answer", "prediction")
@@ -90,7 +90,7 @@ def load_judge_prompt(spec: str | Path) -> JudgePrompt:
 
 def judge_kind(judge: Judge) -> str:
     """``lexical`` for a rule-based judge (``judge_kind = "lexical"``), else ``model``."""
-    kind = getattr(judge, "judge_kind", "model")
+    kind = judge_kind_of(judge)
     if kind not in JUDGE_KINDS:
         name = type(judge).__name__
         raise ConfigError(f"judge {name} has judge_kind {kind!r}; valid: {', '.join(JUDGE_KINDS)}")
@@ -141,8 +141,7 @@ def setup_judge(
             )
         return JudgeSetup(judge, backend, kind, None, identity)
     if prompt in (None, "default"):
-        own = getattr(judge, "judge_prompt", None)  # (name, text) of the prompt it uses by default
-        name, text = own if isinstance(own, tuple) else ("default", None)
+        name, text = judge_prompt_of(judge)  # the prompt it uses by default
         return JudgeSetup(judge, backend, kind, JudgePrompt(name, text), identity)
     chosen = load_judge_prompt(prompt)
     if not isinstance(judge, PromptableJudge):

@@ -179,10 +179,10 @@ class Reasoner(Protocol):
 
 @runtime_checkable
 class Judge(Protocol):
-    """Rates an open answer against the reference. Built in the runner's own process only. Optional
-    attributes: ``judge_kind = "lexical"`` for a rule-based judge (its score is a "lexical
-    match", not an LLM-Match; absent: a model judge), ``with_prompt(template)`` for a judge that
-    takes other prompts, ``judge_prompt -> (name, text)`` for the prompt it uses by default."""
+    """Rates an open answer against the reference. Built in the runner's own process only. It may
+    also be a ``KindedJudge`` (``judge_kind = "lexical"`` for a rule-based judge), a
+    ``PromptedJudge`` (``judge_prompt -> (name, text)``, the prompt it uses by default) and a
+    ``bench.judge.PromptableJudge`` (``with_prompt(template)``: it takes other prompts)."""
 
     def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
         """LLM-Match rating σ in 1..5 (1 = different, 5 = matches the answer)."""
@@ -203,6 +203,96 @@ class TrialAware(Protocol):
     sampling by t and keeps its own response-cache entries (``ResponseCache.key(trial=t)``)."""
 
     def set_trial(self, trial: int) -> None: ...
+
+
+# ----------------------------------------------------------------------------- optional hooks
+# What a backend, its settings or its judge may declare beyond its roles. The accessors below are
+# the one place each is read; ``check.check_perception`` checks what a backend declares.
+
+
+@runtime_checkable
+class RoleRouter(Protocol):
+    """A backend that serves its roles through separate objects (the semantic, lexical and openai
+    backends): ``for_role(role)`` is the one that serves ``role``."""
+
+    def for_role(self, role: str) -> object: ...
+
+
+def serving(backend: object, role: str) -> object:
+    """The object that serves ``role`` for ``backend``: ``backend.for_role(role)`` for a
+    ``RoleRouter``, else the backend itself."""
+    return backend.for_role(role) if isinstance(backend, RoleRouter) else backend
+
+
+@runtime_checkable
+class Concurrent(Protocol):
+    """A role object that allows ``max_concurrency`` (an int >= 1) requests in flight at once (a
+    model server); anything else is called sequentially."""
+
+    max_concurrency: int
+
+
+def concurrency_of(obj: object) -> int:
+    """How many requests ``obj`` allows in flight at once (1 = call it sequentially)."""
+    n = obj.max_concurrency if isinstance(obj, Concurrent) else 1
+    return n if isinstance(n, int) and not isinstance(n, bool) and n > 1 else 1
+
+
+@runtime_checkable
+class RoleLimited(Protocol):
+    """Backend settings under which a backend serves only some of its registered roles (an
+    endpoint map that leaves some out)."""
+
+    def servable_roles(self, roles: Sequence[str]) -> tuple[str, ...]: ...
+
+
+def servable_roles(settings: object, roles: Sequence[str]) -> tuple[str, ...]:
+    """The ``roles`` a backend with ``settings`` can serve (all of them unless ``RoleLimited``)."""
+    return tuple(settings.servable_roles(roles)) if isinstance(settings, RoleLimited) else tuple(roles)
+
+
+@runtime_checkable
+class TextOnlyRoles(Protocol):
+    """Backend settings that serve some roles from captions (a ``vision: false`` endpoint): the
+    perception config then requires a captioner."""
+
+    def text_only_roles(self, roles: Sequence[str]) -> tuple[str, ...]: ...
+
+
+def text_only_roles(settings: object, roles: Sequence[str]) -> tuple[str, ...]:
+    """The ``roles`` served from captions under ``settings`` (none unless ``TextOnlyRoles``)."""
+    return tuple(settings.text_only_roles(roles)) if isinstance(settings, TextOnlyRoles) else ()
+
+
+@runtime_checkable
+class KindedJudge(Protocol):
+    """A judge that says what it is: ``judge_kind = "lexical"`` for a rule (its score is a
+    "lexical match", not an LLM-Match); a judge that does not say is a model judge."""
+
+    judge_kind: str
+
+
+def judge_kind_of(judge: object) -> str:
+    """``judge.judge_kind`` for a ``KindedJudge``, else ``"model"``."""
+    return judge.judge_kind if isinstance(judge, KindedJudge) else "model"
+
+
+@runtime_checkable
+class PromptedJudge(Protocol):
+    """A model judge that names the prompt it uses by default, ``(name, text)``, recorded in the
+    rows it scores."""
+
+    @property
+    def judge_prompt(self) -> tuple[str, str]: ...
+
+
+def judge_prompt_of(judge: object) -> tuple[str, str | None]:
+    """(name, text) of ``judge``'s own prompt (``PromptedJudge``), else ``("default", None)``."""
+    if isinstance(judge, PromptedJudge):
+        own = judge.judge_prompt
+        if isinstance(own, tuple):
+            return own
+    return "default", None
 
 
 @dataclass

@@ -21,7 +21,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from fasteqa.errors import FastEQAError
-from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES, RoomDetection, SceneAware
+from fasteqa.perception.base import (
+    DEFAULT_ROOM_VOCABULARY,
+    ROLES,
+    Concurrent,
+    KindedJudge,
+    PromptedJudge,
+    RoleLimited,
+    RoomDetection,
+    SceneAware,
+    TextOnlyRoles,
+    servable_roles,
+    serving,
+)
 from fasteqa.perception.registry import BACKENDS
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import (
@@ -64,8 +76,11 @@ def check_perception(
     """Check ``backend`` against the protocol of each role in ``roles`` (default: the roles of
     its ``registry.BACKENDS`` entry); returns the roles checked.
 
-    The object checked for a role is ``backend.for_role(role)`` when the backend has it (the
-    factory's convention), else the backend. ``vocabulary`` defaults to the backend's
+    The object checked for a role is ``base.serving(backend, role)`` (``for_role`` of a
+    ``RoleRouter``, the factory's convention), else the backend. The optional hooks it declares
+    (``base``: ``Concurrent.max_concurrency``, ``KindedJudge.judge_kind``,
+    ``PromptedJudge.judge_prompt``, its settings' ``servable_roles`` and ``text_only_roles``) are
+    checked too. ``vocabulary`` defaults to the backend's
     ``room_vocabulary`` or ``DEFAULT_ROOM_VOCABULARY``. Raises ``PerceptionContractError``."""
     roles = tuple(roles) if roles is not None else claimed_roles(backend)
     unknown = [r for r in roles if r not in ROLES]
@@ -80,11 +95,44 @@ def check_perception(
                 obj.bind_scene(metadata)
     vocab = tuple(vocabulary or getattr(backend, "room_vocabulary", None) or DEFAULT_ROOM_VOCABULARY)
     probe = _probe(tuple(observations), vocab)
-    for_role = getattr(backend, "for_role", None)
     for role in roles:
-        obj = for_role(role) if callable(for_role) else backend
+        obj = serving(backend, role)
+        if obj is None:
+            _fail(role, "for_role", "returned None: a RoleRouter returns the object that serves the role")
+        _check_hooks(role, obj)
         _ROLE_CHECKS[role](obj, probe)
+    _check_settings(backend, roles)
     return roles
+
+
+def _check_hooks(role: str, obj: object) -> None:
+    """The optional hooks a role object declares (``base``: ``Concurrent``, ``KindedJudge``,
+    ``PromptedJudge``) have the declared types and values."""
+    if isinstance(obj, Concurrent):
+        n = obj.max_concurrency
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            _fail(role, "max_concurrency", f"must be an int >= 1, got {n!r}")
+    if role != "judge":
+        return
+    from fasteqa.bench.judge import JUDGE_KINDS
+
+    if isinstance(obj, KindedJudge) and obj.judge_kind not in JUDGE_KINDS:
+        _fail(role, "judge_kind", f"must be one of {', '.join(JUDGE_KINDS)}, got {obj.judge_kind!r}")
+    if isinstance(obj, PromptedJudge):
+        own = obj.judge_prompt
+        if not (isinstance(own, tuple) and len(own) == 2 and all(isinstance(v, str) for v in own)):
+            _fail(role, "judge_prompt", f"must be (name, text), two strings, got {own!r}")
+
+
+def _check_settings(backend: object, roles: Sequence[str]) -> None:
+    """A backend's settings (``backend.config``) that limit its roles (``RoleLimited``) or serve
+    some from captions (``TextOnlyRoles``) answer with a subset of the roles asked about."""
+    settings = getattr(backend, "config", None)
+    for proto, hook in ((RoleLimited, "servable_roles"), (TextOnlyRoles, "text_only_roles")):
+        if isinstance(settings, proto):
+            got = getattr(settings, hook)(tuple(ROLES))
+            if not isinstance(got, (tuple, list)) or not set(got) <= set(ROLES):
+                _fail(", ".join(roles), hook, f"must return a subset of the roles asked about, got {got!r}")
 
 
 def claimed_roles(backend: object) -> tuple[str, ...]:
@@ -93,8 +141,7 @@ def claimed_roles(backend: object) -> tuple[str, ...]:
     for cls in type(backend).__mro__:
         spec = by_target.get(f"{cls.__module__}:{cls.__qualname__}")
         if spec is not None:  # less the roles its settings cannot serve (servable_roles)
-            servable = getattr(getattr(backend, "config", None), "servable_roles", None)
-            return tuple(servable(spec.roles)) if callable(servable) else spec.roles
+            return servable_roles(getattr(backend, "config", None), spec.roles)
     raise PerceptionContractError(
         f"{type(backend).__name__} is not a registered perception backend; pass the roles to check"
     )

@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception.base import CaptionReader, Perception
+from fasteqa.perception.base import CaptionReader, Perception, serving
 from fasteqa.perception.config import PerceptionConfig
 from fasteqa.perception.registry import BACKENDS, settings_class
 from fasteqa.registry import load_target
@@ -25,9 +25,7 @@ def build_perception(config: PerceptionConfig | None = None) -> Perception:
         name = getattr(config, role)  # checked against the registry by PerceptionConfig
         if name not in backends:
             backends[name] = build_backend(name, config)
-        obj = backends[name]
-        for_role = getattr(obj, "for_role", None)
-        chosen[role] = for_role(role) if callable(for_role) else obj
+        chosen[role] = serving(backends[name], role)
     perception = Perception(**chosen)
     captioner = chosen.get("captioner")
     if captioner is not None:  # text-only roles caption the views that reach them uncaptioned
@@ -43,9 +41,7 @@ def build_judge(config: PerceptionConfig | None = None) -> object:
     config = config or PerceptionConfig()
     if not isinstance(config, PerceptionConfig):
         raise ConfigError(f"build_judge needs a PerceptionConfig, got {type(config).__name__}")
-    obj = build_backend(config.judge, config)
-    for_role = getattr(obj, "for_role", None)
-    return for_role("judge") if callable(for_role) else obj
+    return serving(build_backend(config.judge, config), "judge")
 
 
 def build_backend(name: str, config: PerceptionConfig) -> object:

@@ -8,6 +8,7 @@ import os
 from typing import Any
 
 from fasteqa.errors import ConfigError, ModelResponseError
+from fasteqa.perception.base import serving
 
 
 class CircuitOpen(ModelResponseError):
@@ -80,7 +81,7 @@ def preflight(config: Any) -> None:
     endpoints = getattr(settings, "endpoints", None)
     groups = endpoints(roles) if callable(endpoints) else {None: roles}
     for group in groups.values():  # each endpoint once (per-role overrides: perception.openai.roles)
-        _preflight_endpoint(settings.for_role(group[0]) if hasattr(settings, "for_role") else settings, group)
+        _preflight_endpoint(serving(settings, group[0]), group)
 
 
 def _preflight_endpoint(settings: Any, roles: list[str]) -> None:

@@ -18,14 +18,10 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from fasteqa.perception.base import Perception, RoomDetection
+from fasteqa.perception.base import Perception, RoomDetection, concurrency_of
 from fasteqa.types import Observation
 
-
-def concurrency_of(backend: object) -> int:
-    """How many requests ``backend`` allows in flight at once (1 = call it sequentially)."""
-    n = getattr(backend, "max_concurrency", 1)
-    return n if isinstance(n, int) and not isinstance(n, bool) and n > 1 else 1
+__all__ = ["concurrency_of", "sense_view"]
 
 
 def sense_view(

@@ -1,0 +1,93 @@
+"""When the agent asks the stop decider: the stop trigger, an object the agent is given.
+
+``AgentConfig.stop_query`` names one (``stop_trigger(config)``): "memory" (ours: whenever the
+policy asks, in-room spins included, and whenever the memory gains a view whose best score reaches
+``stop_check_min_score``) or "local" (the reference: only when the policy asks and a room of the
+question is in view; in the initial spin only when the one room in view is relevant; and on the
+step right after an in-room look-around). A trigger of one's own subclasses ``StopTrigger`` and
+is passed to ``Agent(stop=...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from fasteqa.errors import ConfigError
+
+if TYPE_CHECKING:
+    from fasteqa.agent.config import AgentConfig
+    from fasteqa.agent.exploration import Action
+    from fasteqa.types import ParsedQuestion
+
+
+class StopTrigger:
+    """Decides, step by step, whether the stop decider is asked (the base: only when the action
+    asks, ``Action.ask_stop``)."""
+
+    name = "action"
+    asks_after_look_around: bool = False
+    """Whether the step right after an in-room look-around asks to stop too (the policy reads
+    it from ``StepContext.stop``)."""
+
+    def in_spin(self, rooms_in_view: Sequence[str], parsed: ParsedQuestion) -> bool:
+        """Whether a view of the initial spin asks to stop (before the policy's ``spin_view``)."""
+        return False
+
+    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+        """Whether to ask before taking ``action``: ``relevant_in_view`` (the room classifier names
+        a room of the question in the current view), ``memory_changed`` (this view entered the
+        memory) and the memory's ``best_score``."""
+        return action.ask_stop
+
+
+class MemoryStop(StopTrigger):
+    """Ours: whenever the action asks, and whenever the memory gains a view and its best score
+    reaches ``min_score``."""
+
+    name = "memory"
+
+    def __init__(self, min_score: float = 0.5):
+        self.min_score = min_score
+
+    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+        return action.ask_stop or (memory_changed and best_score >= self.min_score)
+
+
+class LocalStop(StopTrigger):
+    """The reference: asked by the policy in a relevant room (during or right after the in-room
+    look-around), only while the current view shows a room of the question; in the initial spin
+    only when exactly one room, a relevant one, is in view."""
+
+    name = "local"
+    asks_after_look_around = True
+
+    def in_spin(self, rooms_in_view: Sequence[str], parsed: ParsedQuestion) -> bool:
+        return len(rooms_in_view) == 1 and rooms_in_view[0] in parsed.rooms
+
+    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+        return action.ask_stop and relevant_in_view
+
+
+def stop_trigger(config: AgentConfig) -> StopTrigger:
+    """The trigger ``config.stop_query`` names (``STOP_QUERIES``)."""
+    if config.stop_query == "memory":
+        return MemoryStop(config.stop_check_min_score)
+    if config.stop_query == "local":
+        return LocalStop()
+    raise ConfigError(f"agent.stop_query: no stop trigger named {config.stop_query!r}; valid: memory, local")
+
+
+TRIGGER_HOOKS = ("in_spin", "asks")
+
+
+def check_stop_trigger(trigger: object) -> None:
+    """Raise ``ConfigError`` naming what ``trigger`` lacks of ``StopTrigger``."""
+    missing = [h for h in TRIGGER_HOOKS if not callable(getattr(type(trigger), h, None))]
+    if not isinstance(getattr(trigger, "asks_after_look_around", None), bool):
+        missing.append("asks_after_look_around (a bool)")
+    if missing:
+        raise ConfigError(
+            f"stop trigger {type(trigger).__name__} lacks {', '.join(missing)}: subclass "
+            "fasteqa.agent.stopping.StopTrigger"
+        )
