@@ -40,3 +40,21 @@ def test_defaults_follow_the_reference_code_where_they_do_not_deviate():
 def test_lintel_band_from_json_is_a_tuple():
     assert MappingConfig(lintel_band_m=[1.8, 2.4]).lintel_band_m == (1.8, 2.4)
     assert MappingConfig(lintel_band_m=None).lintel_band_m is None
+
+
+def test_the_lintel_threshold_is_a_config_field(monkeypatch):
+    import numpy as np
+
+    from fasteqa.mapping import Mapper
+    from fasteqa.mapping import mapper as mapper_module
+
+    # Four clusters: band unobserved, empty, 15 % solid, 30 % solid.
+    monkeypatch.setattr(mapper_module, "solid_fractions", lambda *args: np.array([-1.0, 0.0, 0.15, 0.3]))
+    cells, starts = np.zeros((4, 2), np.int64), np.arange(5, dtype=np.int64)
+    kept = {}
+    for threshold in (0.1, 0.2):
+        m = Mapper.around((0.0, 0.0), 0.0, MappingConfig(lintel_min_solid=threshold))
+        kept[threshold] = m._lintels(cells, starts).tolist()
+    assert kept == {0.1: [True, False, True, True], 0.2: [True, False, False, True]}
+    with pytest.raises(ConfigError, match=r"mapping.lintel_min_solid must be in \[0.0, 1.0\]"):
+        MappingConfig(lintel_min_solid=1.5)

@@ -81,6 +81,11 @@ class MappingConfig:
     that band observed and empty (free space above, as between furniture) is not a doorway;
     unobserved bands are given the benefit of the doubt. None disables the test. Ours: the
     reference code has no lintel test (None)."""
+    lintel_min_solid: float = 0.2
+    """The share of a cluster's observed lintel band that must hold a surface for it to stay a
+    doorway candidate (``lintel_band_m``); below it the band counts as empty and the cluster is
+    dropped. benchmarks/lintel_rejections.py measures how often clusters at real doors fall
+    below it."""
     dbscan_eps_voxels: float = 5.0
     """DBSCAN neighbourhood radius for doorway candidates, in cells (Euclidean, inclusive)."""
     dbscan_min_samples: int = 3
@@ -164,6 +169,7 @@ class MappingConfig:
             if not 0 < lo < hi:
                 raise ConfigError("mapping.lintel_band_m must be (min, max) with 0 < min < max, "
                                   f"got {self.lintel_band_m!r}")
+        check_range("mapping.lintel_min_solid", self.lintel_min_solid, 0.0, 1.0)
         check_positive("mapping.dbscan_eps_voxels", self.dbscan_eps_voxels)
         if self.dbscan_eps_voxels > 50:
             raise ConfigError(f"mapping.dbscan_eps_voxels must be <= 50, got {self.dbscan_eps_voxels!r}")

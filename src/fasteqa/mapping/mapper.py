@@ -287,14 +287,15 @@ class Mapper:
         return out
 
     def _lintels(self, cells: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        """Per cluster: False when the lintel band above it is observed and holds no surface."""
+        """Per cluster: False when the lintel band above it is observed and holds less than
+        ``lintel_min_solid`` of surface."""
         band = self.config.lintel_band_m
         if band is None:
             return np.ones(len(starts) - 1, dtype=bool)
         vol = self.volume
         k0, k1 = vol.height_to_index(band[0]), vol.height_to_index(band[1]) + 1
         fraction = solid_fractions(vol.weight, vol.tsdf, cells, starts, k0, k1)
-        return (fraction < 0) | (fraction >= 0.2)
+        return (fraction < 0) | (fraction >= self.config.lintel_min_solid)
 
     def _cluster_centres(self, cells: np.ndarray, starts: np.ndarray) -> list[tuple[int, int] | None]:
         """Per cluster ``cells[starts[k]:starts[k + 1]]``: its cell nearest to its mean among its
