@@ -18,7 +18,7 @@ from scipy import ndimage
 from fasteqa.agent.stopping import MemoryStop, StopTrigger
 from fasteqa.errors import ConfigError
 from fasteqa.mapping import Frontier, Mapper, PlannedPath
-from fasteqa.mapping.frontiers import frontier_clusters
+from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters
 from fasteqa.perception.base import RoomDetection
 from fasteqa.records import ActionKind, StepType
 from fasteqa.types import Observation, ParsedQuestion, Pose
@@ -292,6 +292,32 @@ def global_step(mapper: Mapper, strategy: FrontierStrategy, pose: Pose, max_step
             frontier_xy=frontier.center_xy,
         )
     return Action(ActionKind.DONE, StepType.EXPLORED, note="no reachable doorway or frontier left")
+
+
+def reachable_unexplored(
+    mapper: Mapper, here: tuple[float, float], min_cells: int | None = None
+) -> list[Frontier]:
+    """Goals where the reachable floor still borders or holds unexplored space: for each
+    8-connected patch of frontier cells (reachable explored cells next to unexplored ones) and
+    reachable unexplored cells of at least ``min_cells`` cells (default: the map's minimum
+    frontier cluster), its cell nearest ``here``, nearest patch first. Visited marks are ignored
+    (the caller keeps its own record of what it offered)."""
+    win = mapper.observed_window()
+    if win is None:
+        return []
+    i0, i1, j0, j1 = win
+    maps = mapper.maps
+    reachable, explored = maps.reachable[i0:i1, j0:j1], maps.explored[i0:i1, j0:j1]
+    mask = frontier_cells(reachable, explored) | (reachable & ~explored)
+    n = mapper.config.min_frontier_cluster_cells if min_cells is None else min_cells
+    agent = np.array(mapper.to_cell(here))
+    goals = []
+    for cells in _patches(mask, (i0, j0), n):
+        cell = cells[int(np.argmin(np.abs(cells - agent).sum(axis=1)))]
+        d = float(np.abs(cell - agent).sum())
+        xy = mapper.to_world((int(cell[0]), int(cell[1])))
+        goals.append((d, Frontier(xy, "frontier", len(cells), 0.0, cells)))
+    return [f for _, f in sorted(goals, key=lambda g: g[0])]
 
 
 def unseen_space_step(mapper: Mapper, pose: Pose, max_step_m: float, min_cells: int = 4) -> Action | None:

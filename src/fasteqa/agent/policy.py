@@ -265,7 +265,7 @@ def build_fast_eqa(config: FastEQAConfig, perception: Perception) -> FastEQAPoli
     if a.doorway_frontiers:
         fallback = None
         if a.frontier_fallback == "weighted":  # Explore-EQA's sampler, no value map (the reference)
-            fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa, value_terms=False)
+            fallback = ValueWeightedFrontiers(ValueMap(), a.explore_eqa, value_terms=False, cover=True)
         strategy = DoorwayFrontiers(
             a.room_prior_weight, a.doorway_commit, a.doorway_leads_somewhere, fallback,
             a.doorway_distance_weight, a.frontier_hysteresis,

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from fasteqa.agent.exploration import Action, FrontierStrategy, leads_somewhere
+from fasteqa.agent.exploration import Action, FrontierStrategy, leads_somewhere, reachable_unexplored
 from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
 from fasteqa.mapping import Frontier, Mapper
 from fasteqa.mapping.value_map import ValueMap
@@ -95,6 +95,11 @@ def sample_order(log_weights: np.ndarray, rng: np.random.Generator) -> np.ndarra
     return np.argsort(-keys, kind="stable")
 
 
+_OFFERED_M = 0.5  # a spot of unexplored floor this near one offered before is that one
+_OFFERS = 3  # times one spot is offered in an episode
+_HERE_M = 1.0  # a spot this near the agent is where it stands: not a goal
+
+
 class ValueWeightedFrontiers(FrontierStrategy):
     """A ``FrontierStrategy``: the committed goal first, then the map's frontiers in sampled order.
 
@@ -102,12 +107,21 @@ class ValueWeightedFrontiers(FrontierStrategy):
     toward on the last frontier step, through ``chosen``) follow the policy; the explore-eqa
     policy also sets ``use_value`` each step. ``value_terms``: whether an episode starts with the
     value terms on (False: the reference's fallback, which never fills the value map).
-    ``last_weights`` holds the frontiers and log weights of the last draw (reports, tests)."""
+    ``last_weights`` holds the frontiers and log weights of the last draw (reports, tests).
+
+    ``cover``: when the sampled frontiers are used up, offer the reachable floor that the map still
+    marks unexplored (``reachable_unexplored``; each spot once per episode) before the house is
+    declared explored. Sampling walks to far frontiers and gives more goals up than the scored
+    order does, and the visited marks of those goals can hide the frontiers of whole rooms (house
+    135 ended "explored" with 43 % of its floor seen); the weighted fallback turns it on."""
 
     name = "value-weighted-frontiers"
 
-    def __init__(self, values: ValueMap, config: ExploreEQAConfig, value_terms: bool = True):
-        self.values, self.config, self.value_terms = values, config, value_terms
+    def __init__(
+        self, values: ValueMap, config: ExploreEQAConfig, value_terms: bool = True, cover: bool = False
+    ):
+        self.values, self.config, self.value_terms, self.cover = values, config, value_terms, cover
+        self._offered: list[tuple[float, float]] = []
         self.rng = np.random.default_rng(0)
         self.here: tuple[float, float] = (0.0, 0.0)
         self.use_value = value_terms
@@ -117,6 +131,7 @@ class ValueWeightedFrontiers(FrontierStrategy):
     def reset(self, rng: np.random.Generator) -> None:
         self.rng, self.committed, self.use_value = rng, None, self.value_terms
         self.last_weights = []
+        self._offered = []
 
     def locate(self, here: tuple[float, float]) -> None:
         self.here = here
@@ -135,6 +150,8 @@ class ValueWeightedFrontiers(FrontierStrategy):
             self.committed = None
         frontiers = mapper.frontiers()
         if not frontiers:
+            if self.cover:
+                yield from self._uncovered(mapper)
             return
         self.values.align(maps.origin, maps.explored.shape, maps.voxel_size_m)
         value = self.values.smoothed(self.config.value_smoothing_m)
@@ -152,3 +169,18 @@ class ValueWeightedFrontiers(FrontierStrategy):
         self.last_weights = list(zip(frontiers, log_w.tolist(), strict=True))
         for k in sample_order(log_w, self.rng):
             yield frontiers[int(k)]
+        if self.cover:
+            yield from self._uncovered(mapper)
+
+    def _uncovered(self, mapper: Mapper):
+        """Reachable floor that still borders unexplored space, nearest first, whatever the
+        visited marks say (they are what hid it); each spot at most ``_OFFERS`` times an episode,
+        and not the one the agent stands at."""
+        for goal in reachable_unexplored(mapper, self.here):
+            if math.dist(goal.center_xy, self.here) < _HERE_M:
+                continue
+            times = sum(1 for p in self._offered if math.dist(goal.center_xy, p) < _OFFERED_M)
+            if times >= _OFFERS:
+                continue
+            self._offered.append(goal.center_xy)
+            yield goal
