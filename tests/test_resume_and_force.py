@@ -49,7 +49,7 @@ def test_a_missing_field_that_is_not_at_its_default_is_refused_and_named(tmp_pat
     run = tmp_path / "run"
     run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
     _drop(run, "policy")  # the default policy is fast-eqa, CHEAP runs "blind"
-    refused = r"config\.policy: not in the saved config\.json .*default 'fast-eqa'; now 'blind'"
+    refused = r"config\.policy: not in the saved config\.json .*resumes only at 'fast-eqa' .*; now 'blind'"
     with pytest.raises(ConfigError, match=refused):
         run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE), questions=qs)
     assert "config.policy" in plan_evaluation("b", run, CHEAP, EvalOptions(), questions=qs).conflict
@@ -93,3 +93,19 @@ def test_force_with_the_same_configuration_starts_over_and_says_what_it_moved(tm
     # A second --force within the same second does not overwrite the first one's files.
     run_evaluation("b", run, CHEAP, EvalOptions(components=FAKE, force=True, record=False), questions=qs)
     assert len(list(run.glob("results.*.jsonl"))) == 2
+
+
+def test_a_field_whose_absence_meant_another_value_is_refused_at_the_new_default():
+    # mapping.lintel_min_solid was 0.2, hard-coded, before it became a field with the default 0.1:
+    # a run started then did 0.2, so it resumes at 0.2 only.
+    new = {"benchmark": "b", "simulator": "procedural", "config": FastEQAConfig().to_dict()}
+    old = json.loads(json.dumps(new))
+    del old["config"]["mapping"]["lintel_min_solid"]
+    diff, added = rundir.resume_difference(old, new, complete_config)
+    assert added == ["config.mapping.lintel_min_solid"]
+    assert diff == (
+        "config.mapping.lintel_min_solid: not in the saved config.json (written before the field "
+        "existed), so it resumes only at 0.2 (what that run did); now 0.1"
+    )
+    at_old = {**new, "config": FastEQAConfig().with_overrides({"mapping.lintel_min_solid": 0.2}).to_dict()}
+    assert rundir.resume_difference(old, at_old, complete_config)[0] is None

@@ -87,6 +87,12 @@ def _lazy_default(module: str, name: str):
     return field(default_factory=make)
 
 
+ABSENT_MEANS: dict[str, Any] = {"mapping.lintel_min_solid": 0.2}
+"""Config fields whose absence from a saved config (a run started before the field existed) means
+another value than today's default: what the code did then. ``mapping.lintel_min_solid`` was
+0.2, hard-coded, before it became a field with the default 0.1."""
+
+
 @dataclass(frozen=True)
 class FastEQAConfig:
     """Everything that determines an episode: world, mapping, memory, agent, perception."""

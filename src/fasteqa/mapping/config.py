@@ -81,11 +81,15 @@ class MappingConfig:
     that band observed and empty (free space above, as between furniture) is not a doorway;
     unobserved bands are given the benefit of the doubt. None disables the test. Ours: the
     reference code has no lintel test (None)."""
-    lintel_min_solid: float = 0.2
+    lintel_min_solid: float = 0.1
     """The share of a cluster's observed lintel band that must hold a surface for it to stay a
     doorway candidate (``lintel_band_m``); below it the band counts as empty and the cluster is
     dropped. benchmarks/lintel_rejections.py measures how often clusters at real doors fall
-    below it."""
+    below it: at 0.2 (the hard-coded value before) 4.3 % of the observed checks at doors
+    (primitive houses 8000-8011) and 7.4 % (furnished 8000-8007), at 0.1 3.7 % and 2.2 %, while
+    81 % / 80 % of the checks elsewhere are still rejected (88 % / 86 % at 0.2). On 60 held-out
+    questions (houses 8500-8519, semantic perception, an oracle) SR stayed 98.0, E_path went
+    62.8 -> 63.2, normalized steps 0.332 -> 0.341."""
     dbscan_eps_voxels: float = 5.0
     """DBSCAN neighbourhood radius for doorway candidates, in cells (Euclidean, inclusive)."""
     dbscan_min_samples: int = 3

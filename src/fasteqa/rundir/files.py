@@ -69,7 +69,8 @@ def resume_difference(
 ) -> tuple[str | None, list[str]]:
     """(difference, fields added): whether a new run may resume the saved one, like
     ``identity_difference``, except that a config.json written before some config fields existed
-    (a run started with an older fasteqa) resumes when each field it lacks is at its default now;
+    (a run started with an older fasteqa) resumes when each field it lacks is at its default now
+    (``complete`` says what a missing field stands for);
     ``fields added`` lists those fields (dotted, under ``config.``). When one of them is not at its
     default, the difference names it."""
     diff = identity_difference(saved, run_config)
@@ -91,7 +92,7 @@ def resume_difference(
         if default != now:
             return (
                 f"{path}: not in the saved config.json (written before the field existed), so it "
-                f"resumes only at the default {default!r}; now {now!r}"
+                f"resumes only at {default!r} (what that run did); now {now!r}"
             ), added
     return identity_difference({**saved, "config": _restrict(filled, new)}, run_config), added
 

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from fasteqa import __version__, rundir
-from fasteqa.config import FastEQAConfig, check_choice
+from fasteqa.config import ABSENT_MEANS, FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
@@ -177,8 +177,18 @@ def run_config(
 
 def complete_config(saved: Any) -> dict[str, Any]:
     """A saved resolved config with the fields it lacks (written by an older fasteqa) at today's
-    defaults (``rundir.ConfigCompleter``)."""
-    return FastEQAConfig.from_dict(saved).to_dict()
+    defaults, or at what their absence means (``config.ABSENT_MEANS``: the value the code had
+    before the field existed) (``rundir.ConfigCompleter``)."""
+    filled = FastEQAConfig.from_dict(saved).to_dict()
+    for path, value in ABSENT_MEANS.items():
+        *parents, last = path.split(".")
+        old, new = saved, filled
+        for p in parents:
+            old = old.get(p) if isinstance(old, dict) else None
+            new = new[p]
+        if isinstance(old, dict) and last not in old:
+            new[last] = value
+    return filled
 
 
 @dataclass(frozen=True)
