@@ -1,4 +1,5 @@
-# Quick start: `make demo` (set up and run the demo) and `make test` (set up and run the tests).
+# Quick start: `make demo` (set up and run the demo) and `make test` (set up and run the tests);
+# `make test-fast` is the inner loop (about a minute: no torch, Ray or Chromium tests, none marked slow).
 PYTHON ?= python3
 TORCH_SPEC ?= torch==2.13.0
 VENV := .venv
@@ -6,7 +7,7 @@ BIN := $(VENV)/bin
 CORE := $(VENV)/.installed-core
 DEV := $(VENV)/.installed-dev
 
-.PHONY: demo test setup lint clean
+.PHONY: demo test test-fast setup lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +33,9 @@ demo: $(CORE)
 test: $(DEV)
 	bash tools/test_setup.sh
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest tests
+
+test-fast: $(DEV)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest tests --fast
 
 lint: $(DEV)
 	$(BIN)/ruff check src tests benchmarks tools

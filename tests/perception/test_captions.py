@@ -86,7 +86,7 @@ def prompt_texts(server: FakeChatServer) -> list[str]:
 
 
 def test_text_only_needs_a_captioner_and_says_how_to_get_one():
-    with pytest.raises(ConfigError, match=r"assign a captioner: --set perception\.captioner=semantic"):
+    with pytest.raises(ConfigError, match=r"assign a captioner: --set perception\.captioner=learned"):
         resolve("--perception", "openai", "--set", "perception.openai.vision=false")
     with pytest.raises(ConfigError, match="text-only endpoint .* cannot caption views"):
         resolve(
@@ -94,7 +94,8 @@ def test_text_only_needs_a_captioner_and_says_how_to_get_one():
             "--set", "perception.reasoner=openai",
             "--set", "perception.captioner=openai",
         )  # fmt: skip
-    with pytest.raises(ConfigError, match=r"cannot serve the target_relevance role; valid: semantic, hf"):
+    valid = r"cannot serve the target_relevance role; valid: semantic, learned, hf"
+    with pytest.raises(ConfigError, match=valid):
         resolve("--set", "perception.target_relevance=openai")  # vision true: no image similarity
     with pytest.raises(ConfigError, match="openai.vision must be true or false"):
         resolve("--set", "perception.openai.vision=maybe")

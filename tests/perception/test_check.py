@@ -119,7 +119,8 @@ def test_a_registered_toy_backend_is_selectable_built_and_checked(toy, tmp_path)
     assert not (tmp_path / "c").exists()  # only model backends get a response cache
     assert check_perception(p.target_relevance) == ("target_relevance",)
     assert p.parser.parse("Where is it?").source == "toy"
-    with pytest.raises(ConfigError, match="cannot serve the reasoner role; valid: semantic, learned, openai, hf"):
+    valid = "cannot serve the reasoner role; valid: semantic, learned, openai, hf"
+    with pytest.raises(ConfigError, match=valid):
         PerceptionConfig(reasoner="toy")
 
 

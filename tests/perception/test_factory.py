@@ -68,7 +68,10 @@ def test_mappings_are_accepted_for_sub_configs():
             {"reasoner": "gpt5"},
             r"unknown perception.reasoner backend 'gpt5'; valid: semantic, lexical, learned, openai, hf",
         ),
-        ({"target_relevance": "openai"}, r"cannot serve the target_relevance role; valid: semantic, learned, hf"),
+        (
+            {"target_relevance": "openai"},
+            r"cannot serve the target_relevance role; valid: semantic, learned, hf",
+        ),
         ({"reasoner": "lexical"}, r"cannot serve the reasoner role"),
         ({"room_vocabulary": ()}, r"room_vocabulary"),
         ({"room_vocabulary": "kitchen"}, r"room_vocabulary"),

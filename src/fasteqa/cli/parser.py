@@ -293,7 +293,9 @@ def _add_eval(subs: Any) -> None:
     )
     p.add_argument("--ray-address", help="Ray cluster address (default: RAY_ADDRESS or a local instance)")
     p.add_argument("--resume", action="store_true", help="require an existing run in DIR")
-    p.add_argument("--force", action="store_true", help="start over when DIR holds a run with another config")
+    p.add_argument(
+        "--force", action="store_true", help="start over (the old results and episodes are moved aside)"
+    )
     p.add_argument("--no-record", action="store_true", help="do not record episodes (no per-episode reports)")
     p.add_argument(
         "--keep-errors",

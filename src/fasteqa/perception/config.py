@@ -15,7 +15,7 @@ from typing import Any
 
 from fasteqa.config import build_checked, check_choice, check_positive, check_range
 from fasteqa.errors import ConfigError
-from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES
+from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES, servable_roles, text_only_roles
 from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
 from fasteqa.perception.shared.prompt_sets import check_prompt_set
 
@@ -121,8 +121,9 @@ class PerceptionConfig:
     """Question parser backend (``semantic`` and ``lexical`` both use the lexical parser)."""
     captioner: str | None = None
     """View captioner backend (image -> short text), needed when a role is served by a text-only
-    endpoint (``perception.openai.vision`` false): ``semantic`` (from the labels: an oracle role),
-    ``hf`` (``hf.caption_model``) or ``openai`` with a vision endpoint. None = no captions."""
+    endpoint (``perception.openai.vision`` false): ``learned`` (the network: no oracle role),
+    ``semantic`` (from the labels: an oracle role), ``hf`` (``hf.caption_model``) or ``openai``
+    with a vision endpoint. None = no captions."""
     room_classifier: str = "semantic"
     """Room classifier backend (image -> room types in view)."""
     target_relevance: str = "semantic"
@@ -202,8 +203,7 @@ class PerceptionConfig:
             backend = getattr(self, role)
             if role == "captioner":  # its own check, below
                 continue
-            servable = getattr(self.settings(backend), "servable_roles", None)
-            if callable(servable) and role not in servable((role,)):
+            if role not in servable_roles(self.settings(backend), (role,)):
                 others = ", ".join(b for b in backends_for_role(role) if b != backend)
                 raise ConfigError(
                     f"backend {backend!r} cannot serve the {role} role; valid: {others} ({backend} "
@@ -212,26 +212,25 @@ class PerceptionConfig:
         readers = self.caption_roles
         if readers and self.captioner is None:
             others = "".join(
-                f"{b}, " for b in backends_for_role("captioner") if b not in ("semantic", "openai")
+                f"{b}, " for b in backends_for_role("captioner") if b not in ("learned", "semantic", "openai")
             )
             raise ConfigError(
                 f"perception roles {', '.join(readers)} are served by a text-only endpoint "
                 "(perception.openai.vision is false): they work from captions, so assign a captioner: "
-                "--set perception.captioner=semantic (ground-truth labels: an oracle role), or "
+                "--set perception.captioner=learned (the learned network: no oracle role), "
+                "semantic (ground-truth labels: an oracle role), "
                 f"{others}or openai with a vision endpoint "
                 '(perception.openai.roles={"captioner": {"vision": true, ...}})'
             )
         if self.captioner is not None and "captioner" in self._text_only("captioner"):
             raise ConfigError(
                 f"perception.captioner={self.captioner!r} is a text-only endpoint (vision false), "
-                "which cannot caption views: set perception.captioner=semantic or hf, or give the "
+                "which cannot caption views: set perception.captioner=learned, semantic or hf, or give the "
                 'captioner a vision endpoint: perception.openai.roles={"captioner": {"vision": true, ...}}'
             )
 
     def _text_only(self, role: str) -> tuple[str, ...]:
-        settings = self.settings(getattr(self, role))
-        text_only = getattr(settings, "text_only_roles", None)
-        return tuple(text_only((role,))) if callable(text_only) else ()
+        return text_only_roles(self.settings(getattr(self, role)), (role,))
 
     @property
     def active_roles(self) -> tuple[str, ...]:

@@ -82,6 +82,7 @@ class LearnedModel:
         self.presence_rule = {
             "presence_threshold": float(t.get("presence", 0.5)),
             "presence_min_pixels": float(t.get("presence_min_pixels", 0.002)),
+            "room_from": str(t.get("room_from", "head")),
         }
 
     def run(self, x: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -6,7 +6,9 @@ holds one view's; ``evaluate_predictions`` scores predictions against ``Labelled
 - ``miou`` and ``iou``: per-class IoU of the object category per pixel (background included),
   averaged over the classes present in the labels or predicted;
 - ``room_top1``: the dominant room type of each view (the type covering most labelled pixels; views
-  with no room pixel skipped) against the network's dominant-room head;
+  with no room pixel skipped) against the network's: its dominant-room head (``room_from="head"``)
+  or the type most of its room pixels say (``"pixels"``, what the room classifier reports);
+  ``room_top1_head`` and ``room_top1_pixels`` give both;
 - ``presence_precision`` / ``recall`` / ``f1``: categories in view. A category counts as present in
   the labels when it covers at least ``presence_min_fraction`` (1 %) of the view; predicted as the
   backend reports it (``present_categories``). A prediction of a category that covers more than 0
@@ -102,13 +104,14 @@ def evaluate_predictions(
     presence_min_fraction: float = 0.01,
     color_min_fraction: float = 0.02,
     state_min_fraction: float = 0.01,
+    room_from: str = "head",
 ) -> dict:
     """The metrics of the module docstring, as one dict of fractions in [0, 1]."""
     n_cat = predictions[0].category.shape[0]
     n_room = predictions[0].room.shape[0]
     inter = np.zeros(n_cat)
     union = np.zeros(n_cat)
-    room_hits = room_n = 0
+    room_hits = room_n = room_pixel_hits = 0
     tp = fp = fn = 0
     color_hits = color_n = state_hits = state_n = 0
     surface_hits = surface_n = 0
@@ -123,6 +126,7 @@ def evaluate_predictions(
         if dom:
             room_n += 1
             room_hits += int(pred.dominant_room.argmax() + 1 == dom)
+            room_pixel_hits += int(dominant_room_label(pred.room_map(), n_room) == dom)
         share = np.bincount(gt.ravel(), minlength=n_cat) / gt.size
         truth = {c for c in range(1, n_cat) if share[c] >= presence_min_fraction}
         partial = {c for c in range(1, n_cat) if 0 < share[c] < presence_min_fraction}
@@ -163,7 +167,9 @@ def evaluate_predictions(
         "views": len(predictions),
         "miou": float(np.nanmean(iou)),
         "iou": [None if np.isnan(v) else round(float(v), 4) for v in iou],
-        "room_top1": room_hits / room_n if room_n else 0.0,
+        "room_top1": (room_hits if room_from == "head" else room_pixel_hits) / room_n if room_n else 0.0,
+        "room_top1_head": room_hits / room_n if room_n else 0.0,
+        "room_top1_pixels": room_pixel_hits / room_n if room_n else 0.0,
         "presence_precision": precision,
         "presence_recall": recall,
         "presence_f1": 2 * precision * recall / (precision + recall) if precision + recall else 0.0,

@@ -142,7 +142,7 @@ def train(
     ckpt = out / "checkpoint.pt"
     if ckpt.exists():
         state = torch.load(ckpt, weights_only=False)
-        if state["recipe"] != recipe.to_json():
+        if _identity(state["recipe"]) != _identity(recipe.to_json()):
             raise ConfigError(
                 f"{ckpt} was written by another recipe; use another --out or delete the checkpoint"
             )
@@ -206,6 +206,12 @@ def train(
     return export(net, recipe, val_views, out, history, wall, len(train_views))
 
 
+def _identity(recipe_json: dict) -> dict:
+    """What must match to resume: the recipe less how it is executed (threads, render workers;
+    the thread count can change the last bits of float sums, not the recipe)."""
+    return {k: v for k, v in recipe_json.items() if k not in ("threads", "render_workers")}
+
+
 def _masked_ce(F, logits, target):
     valid = target > 0
     if not bool(valid.any()):
@@ -220,14 +226,35 @@ def _headline(metrics: dict) -> dict:
 
 def presence_rule(val_views: LabelledViews, predictions) -> dict:
     """The presence threshold and minimum predicted share with the best F1 on the validation
-    houses (the backend reports a category when both hold)."""
+    houses (the backend reports a category when both hold), and whether the dominant room is
+    read from its head or from the pixels (the better on the validation houses)."""
+    n_cat = predictions[0].category.shape[0]
+    per_view = []
+    for i, pred in enumerate(predictions):
+        share = np.bincount(val_views.category[i].ravel(), minlength=n_cat) / val_views.category[i].size
+        labels = pred.category_map()
+        said_share = np.bincount(labels.ravel(), minlength=n_cat) / labels.size
+        per_view.append((share[1:], said_share[1:], pred.presence))
     best = None
-    for threshold in (0.15, 0.2, 0.3, 0.4, 0.5):
-        for min_pixels in (0.0, 0.001, 0.002, 0.005):
-            f1 = evaluate_predictions(val_views, predictions, threshold, min_pixels)["presence_f1"]
+    for threshold in (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5):
+        for min_pixels in (0.0, 0.001, 0.002, 0.005, 0.01):
+            tp = fp = fn = 0
+            for share, said_share, presence in per_view:
+                truth = share >= 0.01
+                partial = (share > 0) & ~truth
+                said = (presence >= threshold) & (said_share >= min_pixels) & ~partial
+                tp += int((said & truth).sum())
+                fp += int((said & ~truth).sum())
+                fn += int((truth & ~said).sum())
+            f1 = 2 * tp / (2 * tp + fp + fn) if tp else 0.0
             if best is None or f1 > best[0] + 1e-9:
                 best = (f1, threshold, min_pixels)
-    return {"presence": best[1], "presence_min_pixels": best[2], "chosen_on": "validation presence_f1"}
+    m = evaluate_predictions(val_views, predictions, best[1], best[2])
+    room_from = "head" if m["room_top1_head"] >= m["room_top1_pixels"] else "pixels"
+    return {
+        "presence": best[1], "presence_min_pixels": best[2], "room_from": room_from,
+        "chosen_on": "validation presence_f1 and room_top1",
+    }  # fmt: skip
 
 
 def export(
@@ -282,6 +309,7 @@ def export(
     model.presence_rule = {
         "presence_threshold": card["thresholds"]["presence"],
         "presence_min_pixels": card["thresholds"]["presence_min_pixels"],
+        "room_from": card["thresholds"]["room_from"],
     }
     metrics = evaluate_predictions(val_views, predictions, **model.presence_rule)
     card["validation"] = {k: (round(v, 4) if isinstance(v, float) else v) for k, v in metrics.items()}
