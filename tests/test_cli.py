@@ -271,7 +271,7 @@ def test_run_answers_one_question(tmp_path, capsys):
     assert row["question"] == "Where is the sofa?" and row["correct"] in (True, False)
 
 
-def test_demo_small(tmp_path, capsys):
+def test_demo_small_runs_with_learned_perception_and_no_oracle_role(tmp_path, capsys):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--questions", "2", "--quiet"]) == 0
     text = capsys.readouterr().out
@@ -279,6 +279,22 @@ def test_demo_small(tmp_path, capsys):
     assert (out / "report.html").exists() and (out / "benchmark.jsonl").exists()
     rows = rundir.read_results(out / "results.jsonl")
     assert len({r["category"] for r in rows}) == 2  # different categories
+    assert [r["error"] for r in rows] == [None, None]
+    # The learned backend reads pixels only: no oracle role anywhere a number is reported.
+    assert all(r["oracle_roles"] == [] for r in rows)
+    assert json.loads((out / "summary.json").read_text())["oracle_roles"] == []
+    assert "ORACLE" not in text and "no oracle role" in text
+    assert "ORACLE RUN" not in (out / "report.html").read_text()
+    config = json.loads((out / "config.json").read_text())
+    assert config["config"]["perception"]["reasoner"] == "learned"
+
+
+def test_demo_small_with_the_oracle(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--questions", "2", "--quiet", "--perception", "semantic"]) == 0
+    text = capsys.readouterr().out
+    assert text.count("    answer ") == 2 and "success rate" in text
+    rows = rundir.read_results(out / "results.jsonl")
     # Its open answer is scored by the lexical judge: a "lexical match", never called LLM-Match.
     assert any(r["choices"] is None and r["judge"]["kind"] == "lexical" for r in rows)
     # The demo's state question: the living room is reached and the TV seen before the budget ends.
@@ -286,7 +302,7 @@ def test_demo_small(tmp_path, capsys):
     assert tv["prediction"] == tv["answer"] == "off" and tv["first_evidence_step"] is not None
     assert "lexical match" in text and "LLM-Match" not in text
     assert "LLM-Match" not in (out / "report.html").read_text()
-    # The demo runs on the semantic backend: an oracle run, said in every place a number is reported.
+    # On the semantic backend: an oracle run, said in every place a number is reported.
     from fasteqa.perception.base import ROLES
 
     roles = [r for r in ROLES if r != "captioner"]  # no role reads captions: no captioner

@@ -203,7 +203,7 @@ def _add_demo(subs: Any) -> None:
     )
     p.add_argument(
         "--perception",
-        default="semantic",
+        default="learned",
         metavar="BACKEND",
         help="perception backend for every role (default: learned, no oracle role; semantic: the "
         "ground-truth oracle)",
