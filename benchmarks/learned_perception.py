@@ -98,7 +98,7 @@ def main() -> None:
         backend.score(o, ["bed", "lamp"])
         backend.classify(o, backend.room_vocabulary)
 
-    shared = LearnedBackend(LearnedConfig(model=args.model, threads=2))
+    shared = LearnedBackend(LearnedConfig(model=args.model))  # the default: 1 thread
     learned_backends = []
     for m in metadata:
         shared.bind_scene(m)  # a fresh perceived scene per view: every view is perceived anew
@@ -114,7 +114,7 @@ def main() -> None:
         shared.bind_scene(metadata[i])
         learned_view(i)
 
-    rows.append(("learned backend, one view (2 threads)", _median_ms(fresh_learned, index)))
+    rows.append(("learned backend, one view (1 thread)", _median_ms(fresh_learned, index)))
     rows.append(("semantic backend, one view (oracle)", _median_ms(semantic_view, index)))
     base = rows[0][1]
     width = max(len(name) for name, _ in rows)
