@@ -84,38 +84,19 @@ def main() -> None:
         print("torch not installed: no torch baseline")
     print(f"input size {model.size[0]}x{model.size[1]}, {model.card['parameters']:,} parameters")
 
-    def learned_view(i: int) -> None:
-        backend = learned_backends[i]
+    def one_view(backend, i: int) -> None:
+        """What the agent asks of a new view: its caption, target relevance, rooms in view."""
+        backend.bind_scene(metadata[i])  # a fresh scene: the view is perceived anew
         o = observations[i]
         backend.caption(o)
         backend.score(o, ["bed", "lamp"])
         backend.classify(o, backend.room_vocabulary)
 
-    def semantic_view(i: int) -> None:
-        backend = semantic_backends[i]
-        o = observations[i]
-        backend.caption(o)
-        backend.score(o, ["bed", "lamp"])
-        backend.classify(o, backend.room_vocabulary)
-
-    shared = LearnedBackend(LearnedConfig(model=args.model))  # the default: 1 thread
-    learned_backends = []
-    for m in metadata:
-        shared.bind_scene(m)  # a fresh perceived scene per view: every view is perceived anew
-        learned_backends.append(shared)
-    semantic_backends = []
-    for m in metadata:
-        b = SemanticBackend()
-        b.bind_scene(m)
-        semantic_backends.append(b)
     index = list(range(len(observations)))
-
-    def fresh_learned(i: int) -> None:
-        shared.bind_scene(metadata[i])
-        learned_view(i)
-
-    rows.append(("learned backend, one view (1 thread)", _median_ms(fresh_learned, index)))
-    rows.append(("semantic backend, one view (oracle)", _median_ms(semantic_view, index)))
+    learned = LearnedBackend(LearnedConfig(model=args.model))  # the default: 1 thread
+    semantic = SemanticBackend()
+    rows.append(("learned backend, one view (1 thread)", _median_ms(lambda i: one_view(learned, i), index)))
+    rows.append(("semantic backend, one view (oracle)", _median_ms(lambda i: one_view(semantic, i), index)))
     base = rows[0][1]
     width = max(len(name) for name, _ in rows)
     for name, ms in rows:

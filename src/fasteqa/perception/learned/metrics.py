@@ -113,7 +113,7 @@ def evaluate_predictions(
     union = np.zeros(n_cat)
     room_hits = room_n = room_pixel_hits = 0
     tp = fp = fn = 0
-    color_hits = color_n = state_hits = state_n = 0
+    color_tally, state_tally = [0, 0], [0, 0]  # [right, counted]
     surface_hits = surface_n = 0
     for i, pred in enumerate(predictions):
         shape = views.category.shape[1:]
@@ -141,24 +141,19 @@ def evaluate_predictions(
             surface_hits += int((ps[surf] == views.surface[i][surf]).sum())
         inst = views.instance[i]
         ids, counts = np.unique(inst[inst > 0], return_counts=True)
-        color_up = state_up = None
+        color_up = upsample(pred.color, shape)
+        state_up = upsample(pred.state, shape)
         for oid, n in zip(ids.tolist(), counts.tolist(), strict=True):
             mask = inst == oid
-            fraction = n / inst.size
-            category = int(gt[mask][0])
-            hit = mask & (pc == category)
-            color_label = int(views.color[i][mask][0])
-            if color_label and fraction >= color_min_fraction:
-                color_n += 1
-                if hit.any():
-                    color_up = upsample(pred.color, shape) if color_up is None else color_up
-                    color_hits += int(color_up[1:, hit].mean(axis=1).argmax() + 1 == color_label)
-            state_label = int(views.state[i][mask][0])
-            if state_label and fraction >= state_min_fraction:
-                state_n += 1
-                if hit.any():
-                    state_up = upsample(pred.state, shape) if state_up is None else state_up
-                    state_hits += int(state_up[1:, hit].mean(axis=1).argmax() + 1 == state_label)
+            hit = mask & (pc == int(gt[mask][0]))  # the object's pixels predicted as its category
+            for labels, probs, min_fraction, tally in (
+                (views.color[i], color_up, color_min_fraction, color_tally),
+                (views.state[i], state_up, state_min_fraction, state_tally),
+            ):
+                label = int(labels[mask][0])
+                if label and n / inst.size >= min_fraction:
+                    tally[1] += 1
+                    tally[0] += int(hit.any() and probs[1:, hit].mean(axis=1).argmax() + 1 == label)
     seen = union > 0
     iou = np.where(seen, inter / np.maximum(union, 1), np.nan)
     precision = tp / (tp + fp) if tp + fp else 0.0
@@ -173,9 +168,9 @@ def evaluate_predictions(
         "presence_precision": precision,
         "presence_recall": recall,
         "presence_f1": 2 * precision * recall / (precision + recall) if precision + recall else 0.0,
-        "color_accuracy": color_hits / color_n if color_n else 0.0,
-        "state_accuracy": state_hits / state_n if state_n else 0.0,
+        "color_accuracy": color_tally[0] / color_tally[1] if color_tally[1] else 0.0,
+        "state_accuracy": state_tally[0] / state_tally[1] if state_tally[1] else 0.0,
         "surface_accuracy": surface_hits / surface_n if surface_n else 0.0,
-        "color_objects": color_n,
-        "state_objects": state_n,
+        "color_objects": color_tally[1],
+        "state_objects": state_tally[1],
     }
