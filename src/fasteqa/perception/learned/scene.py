@@ -29,6 +29,7 @@ Rooms are named by their type (a network cannot read "master" off a wall): a que
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
@@ -96,7 +97,11 @@ def backproject(obs: Observation, size: tuple[int, int]) -> tuple[np.ndarray, np
 
 
 class PerceivedScene(SceneState):
-    """``SceneState`` whose object and room tables grow from what the network perceives."""
+    """``SceneState`` whose object and room tables grow from what the network perceives.
+
+    It sets every attribute ``SceneState``'s methods read (tables, lexicon, noise, match caches)
+    without its constructor, which builds them from a simulator's metadata. ``config`` is the
+    backend's ``LearnedConfig``."""
 
     def __init__(self, model: LearnedModel, parser: LexicalParser, config, scene_id: str = "scene"):
         self.model = model
@@ -114,8 +119,6 @@ class PerceivedScene(SceneState):
         self._rooms: list[_Track] = []
         self._views: dict[tuple, tuple[ViewFacts, ViewPrediction]] = {}
         self._last = None
-        from functools import lru_cache
-
         self._match = lru_cache(maxsize=4096)(self._match_uncached)
         self._room_match = lru_cache(maxsize=1024)(self._room_match_uncached)
 
