@@ -262,3 +262,13 @@ def test_rendered_labels_follow_the_scene_tables():
             }
     assert (views.surface > 0).mean() > 0.2  # walls and floors fill much of every view
     assert (views.room > 0).mean() > 0.5
+
+
+def test_the_box_average_equals_a_float_mean():
+    rng = np.random.default_rng(3)
+    size = (160, 120)
+    for shape in ((480, 640, 3), (240, 320, 3), (120, 160, 3)):
+        rgb = rng.integers(0, 256, shape, dtype=np.uint8)
+        fy, fx = shape[0] // size[1], shape[1] // size[0]
+        mean = rgb.reshape(size[1], fy, size[0], fx, 3).mean(axis=(1, 3), dtype=np.float32) / np.float32(255)
+        assert np.array_equal(resize_rgb(rgb, size), mean)
