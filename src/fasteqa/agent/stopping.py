@@ -11,14 +11,20 @@ is passed to ``Agent(stop=...)``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 from fasteqa.errors import ConfigError
 
 if TYPE_CHECKING:
     from fasteqa.agent.config import AgentConfig
-    from fasteqa.agent.exploration import Action
     from fasteqa.types import ParsedQuestion
+
+
+class StopRequest(Protocol):
+    """What a trigger reads of the action about to be taken (``exploration.Action`` is one; this
+    module stays below the exploration module, which holds the triggers in ``StepContext``)."""
+
+    ask_stop: bool
 
 
 class StopTrigger:
@@ -34,7 +40,9 @@ class StopTrigger:
         """Whether a view of the initial spin asks to stop (before the policy's ``spin_view``)."""
         return False
 
-    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+    def asks(
+        self, action: StopRequest, relevant_in_view: bool, memory_changed: bool, best_score: float
+    ) -> bool:
         """Whether to ask before taking ``action``: ``relevant_in_view`` (the room classifier names
         a room of the question in the current view), ``memory_changed`` (this view entered the
         memory) and the memory's ``best_score``."""
@@ -50,7 +58,9 @@ class MemoryStop(StopTrigger):
     def __init__(self, min_score: float = 0.5):
         self.min_score = min_score
 
-    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+    def asks(
+        self, action: StopRequest, relevant_in_view: bool, memory_changed: bool, best_score: float
+    ) -> bool:
         return action.ask_stop or (memory_changed and best_score >= self.min_score)
 
 
@@ -65,7 +75,9 @@ class LocalStop(StopTrigger):
     def in_spin(self, rooms_in_view: Sequence[str], parsed: ParsedQuestion) -> bool:
         return len(rooms_in_view) == 1 and rooms_in_view[0] in parsed.rooms
 
-    def asks(self, action: Action, relevant_in_view: bool, memory_changed: bool, best_score: float) -> bool:
+    def asks(
+        self, action: StopRequest, relevant_in_view: bool, memory_changed: bool, best_score: float
+    ) -> bool:
         return action.ask_stop and relevant_in_view
 
 
