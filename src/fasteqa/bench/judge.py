@@ -25,14 +25,13 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 from fasteqa.errors import ConfigError, DataFormatError, ModelResponseError
-from fasteqa.perception.base import Judge, judge_kind_of, judge_prompt_of
+from fasteqa.perception.base import JUDGE_KINDS, Judge, judge_kind_of, judge_prompt_of
 from fasteqa.scrub import scrub as scrub_text
 
 REQUIRED_PLACEHOLDERS = ("question", "answer", "prediction")
 OPTIONAL_PLACEHOLDERS = ("extra_answers",)
 PACKAGED_PROMPTS = {"default": "judge", "openeqa": "judge_openeqa"}
 """``--prompt`` names -> packaged templates (``fasteqa/prompts/<name>.txt``)."""
-JUDGE_KINDS = ("lexical", "model")
 
 
 @runtime_checkable

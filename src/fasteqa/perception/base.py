@@ -264,6 +264,10 @@ def text_only_roles(settings: object, roles: Sequence[str]) -> tuple[str, ...]:
     return tuple(settings.text_only_roles(roles)) if isinstance(settings, TextOnlyRoles) else ()
 
 
+JUDGE_KINDS = ("lexical", "model")
+"""What a judge can be (``KindedJudge.judge_kind``)."""
+
+
 @runtime_checkable
 class KindedJudge(Protocol):
     """A judge that says what it is: ``judge_kind = "lexical"`` for a rule (its score is a

@@ -23,6 +23,7 @@ import numpy as np
 from fasteqa.errors import FastEQAError
 from fasteqa.perception.base import (
     DEFAULT_ROOM_VOCABULARY,
+    JUDGE_KINDS,
     ROLES,
     Concurrent,
     KindedJudge,
@@ -114,8 +115,6 @@ def _check_hooks(role: str, obj: object) -> None:
             _fail(role, "max_concurrency", f"must be an int >= 1, got {n!r}")
     if role != "judge":
         return
-    from fasteqa.bench.judge import JUDGE_KINDS
-
     if isinstance(obj, KindedJudge) and obj.judge_kind not in JUDGE_KINDS:
         _fail(role, "judge_kind", f"must be one of {', '.join(JUDGE_KINDS)}, got {obj.judge_kind!r}")
     if isinstance(obj, PromptedJudge):
