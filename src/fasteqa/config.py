@@ -31,6 +31,12 @@ def check_range(name: str, value: float, lo: float, hi: float) -> None:
         raise ConfigError(f"{name} must be in [{lo}, {hi}], got {value!r}")
 
 
+def check_count(name: str, value: object, minimum: int = 1) -> None:
+    """Raise ConfigError unless value is an int (not a bool) of at least ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{name} must be an int >= {minimum}, got {value!r}")
+
+
 def check_bool(name: str, value: object) -> None:
     """Raise ConfigError unless value is true or false."""
     if not isinstance(value, bool):

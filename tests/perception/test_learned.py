@@ -272,3 +272,11 @@ def test_the_box_average_equals_a_float_mean():
         fy, fx = shape[0] // size[1], shape[1] // size[0]
         mean = rgb.reshape(size[1], fy, size[0], fx, 3).mean(axis=(1, 3), dtype=np.float32) / np.float32(255)
         assert np.array_equal(resize_rgb(rgb, size), mean)
+
+
+def test_learned_settings_refuse_bad_counts():
+    from fasteqa.perception.learned.backend import LearnedConfig
+
+    for bad in ({"threads": 0}, {"threads": True}, {"min_object_views": 0}, {"min_object_views": 1.5}):
+        with pytest.raises(ConfigError, match="must be an int >= 1"):
+            LearnedConfig(**bad)

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from fasteqa.config import build_checked, check_choice, check_positive, check_range
+from fasteqa.config import build_checked, check_choice, check_count, check_positive, check_range
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES, servable_roles, text_only_roles
 from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
@@ -76,14 +76,7 @@ class SemanticConfig:
         check_positive("semantic.room_saturation_fraction", self.room_saturation_fraction)
         check_range("semantic.room_in_view_weight", self.room_in_view_weight, 0.0, 1.0)
         check_range("semantic.min_object_fraction", self.min_object_fraction, 0.0, 1.0)
-        if (
-            isinstance(self.min_distinct_views, bool)
-            or not isinstance(self.min_distinct_views, int)
-            or self.min_distinct_views < 1
-        ):
-            raise ConfigError(
-                f"semantic.min_distinct_views must be an int >= 1, got {self.min_distinct_views!r}"
-            )
+        check_count("semantic.min_distinct_views", self.min_distinct_views)
         check_positive("semantic.near_distance_m", self.near_distance_m)
         check_range("semantic.heatmap_sigma_fraction", self.heatmap_sigma_fraction, 0.0, 0.5)
 

@@ -21,8 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.ndimage import zoom
 
-from fasteqa.config import check_positive, check_range
-from fasteqa.errors import ConfigError
+from fasteqa.config import check_count, check_positive, check_range
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY
 from fasteqa.perception.config import NoiseConfig, SemanticConfig
 from fasteqa.perception.lexical.parser import LexicalParser
@@ -62,14 +61,12 @@ class LearnedConfig(SemanticConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not isinstance(self.threads, int) or self.threads < 1:
-            raise ConfigError(f"learned.threads must be an int >= 1, got {self.threads!r}")
+        check_count("learned.threads", self.threads)
         check_range("learned.min_segment_fraction", self.min_segment_fraction, 0.0, 1.0)
         check_positive("learned.object_merge_m", self.object_merge_m)
         check_range("learned.extent_merge_factor", self.extent_merge_factor, 0.0, 10.0)
         check_positive("learned.room_merge_m", self.room_merge_m)
-        if not isinstance(self.min_object_views, int) or self.min_object_views < 1:
-            raise ConfigError(f"learned.min_object_views must be an int >= 1, got {self.min_object_views!r}")
+        check_count("learned.min_object_views", self.min_object_views)
 
 
 class PerceivedBinding(SceneBinding):

@@ -9,7 +9,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from fasteqa.config import check_choice, check_positive, check_range
+from fasteqa.config import check_choice, check_count, check_positive, check_range
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY
 
@@ -131,10 +131,7 @@ class OpenAIConfig:
         check_choice("openai.image_format", self.image_format, ("jpeg", "png"))
         check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
         check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
-        if isinstance(self.max_concurrency, bool) or not isinstance(self.max_concurrency, int) or (
-            self.max_concurrency < 1
-        ):
-            raise ConfigError(f"openai.max_concurrency must be an int >= 1, got {self.max_concurrency!r}")
+        check_count("openai.max_concurrency", self.max_concurrency)
         if not self.room_vocabulary:
             raise ConfigError("openai.room_vocabulary must not be empty")
         if not isinstance(self.roles, Mapping):
