@@ -12,6 +12,7 @@ from __future__ import annotations
 import multiprocessing as mp
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import ExitStack
 
 import numpy as np
 
@@ -113,20 +114,20 @@ def render_views(
 ) -> LabelledViews:
     """Render every house of ``seeds`` (skipping seeds that make no valid house) and concatenate,
     in seed order whatever the number of workers. ``on_house(seed, n_views)`` after each house."""
-    parts: dict[int, LabelledViews | None] = {}
-    if workers <= 1:
-        for s in seeds:
-            parts[s] = render_house(s, views_per_house, size, view_seed)
+    n = len(seeds)
+    args = ([views_per_house] * n, [size] * n, [view_seed] * n)
+    found: list[LabelledViews] = []
+    with ExitStack() as stack:
+        if workers <= 1:
+            houses = map(render_house, seeds, *args)
+        else:
+            pool = stack.enter_context(ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")))
+            houses = pool.map(render_house, seeds, *args)  # in seed order, as they finish
+        for s, views in zip(seeds, houses, strict=True):
+            if views is not None:
+                found.append(views)
             if on_house:
-                on_house(s, 0 if parts[s] is None else len(parts[s]))
-    else:
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = {s: pool.submit(render_house, s, views_per_house, size, view_seed) for s in seeds}
-            for s, f in futures.items():
-                parts[s] = f.result()
-                if on_house:
-                    on_house(s, 0 if parts[s] is None else len(parts[s]))
-    found = [parts[s] for s in seeds if parts[s] is not None]
+                on_house(s, 0 if views is None else len(views))
     if not found:
         raise SceneError(f"none of the {len(seeds)} house seeds makes a valid house")
     return LabelledViews.concatenate(found)
@@ -195,7 +196,6 @@ def evaluate_perception(
     view_seed: int,
     workers: int,
     log: Callable[[str], None],
-    cache=None,
     sheet=None,
     threads: int = 1,
 ) -> dict:
@@ -209,14 +209,11 @@ def evaluate_perception(
     from fasteqa.perception.learned.sheet import write_contact_sheet
 
     model = LearnedModel(model_path, threads=threads)
-    if cache is not None:
-        views = cached_views(cache, seeds, views_per_house, model.size, view_seed, workers, log)
-    else:
-        views = render_views(seeds, views_per_house, model.size, view_seed, workers,
-                             lambda s, n: log(f"rendered house {s}"))  # fmt: skip
+    views = render_views(seeds, views_per_house, model.size, view_seed, workers,
+                         lambda s, n: log(f"rendered house {s}"))  # fmt: skip
     predictions = model.predict_views(views)
     times = []
-    x = views.subset(np.arange(min(len(views), 64))).inputs()
+    x = views.inputs(slice(0, 64))
     for i in range(len(x)):
         t0 = time.perf_counter()
         model.run(x[i : i + 1])

@@ -99,5 +99,5 @@ class LearnedModel:
     def predict_views(self, views: LabelledViews, batch: int = 32) -> list[ViewPrediction]:
         preds: list[ViewPrediction] = []
         for s in range(0, len(views), batch):
-            preds.extend(decode(self.run(views.subset(np.arange(s, min(len(views), s + batch))).inputs())))
+            preds.extend(decode(self.run(views.inputs(slice(s, s + batch)))))
         return preds

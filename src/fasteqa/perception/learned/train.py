@@ -61,7 +61,7 @@ def build_network(recipe: Recipe):
 
 
 def _inputs(views: LabelledViews, index: np.ndarray, use_depth: bool, flip: np.ndarray | None = None):
-    x = views.subset(index).inputs()
+    x = views.inputs(index)
     if not use_depth:
         x = x[:, :3]
     if flip is not None and flip.any():
@@ -174,9 +174,7 @@ def train(
                 "color": _masked_ce(F, color, y["color"]),
                 "state": _masked_ce(F, st, y["state"]),
                 "surface": _masked_ce(F, surface, y["surface"]),
-                "dominant_room": F.cross_entropy(dom, y["dominant_room"], ignore_index=-100)
-                if (y["dominant_room"] >= 0).any()
-                else dom.sum() * 0.0,
+                "dominant_room": _masked_ce(F, dom, y["dominant_room"], ignore=-100),
                 "presence": F.binary_cross_entropy_with_logits(pres, y["presence"]),
             }
             loss = sum(weights[k] * v for k, v in losses.items())
@@ -212,11 +210,11 @@ def _identity(recipe_json: dict) -> dict:
     return {k: v for k, v in recipe_json.items() if k not in ("threads", "render_workers")}
 
 
-def _masked_ce(F, logits, target):
-    valid = target > 0
-    if not bool(valid.any()):
+def _masked_ce(F, logits, target, ignore: int = 0):
+    """Cross-entropy over the targets that are not ``ignore``; 0 (with a gradient) when none is."""
+    if not bool((target != ignore).any()):
         return logits.sum() * 0.0
-    return F.cross_entropy(logits, target, ignore_index=0)
+    return F.cross_entropy(logits, target, ignore_index=ignore)
 
 
 def _headline(metrics: dict) -> dict:

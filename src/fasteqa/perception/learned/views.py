@@ -41,9 +41,6 @@ class LabelledViews:
         """(w, h)."""
         return int(self.rgb.shape[2]), int(self.rgb.shape[1])
 
-    def subset(self, index: np.ndarray) -> LabelledViews:
-        return LabelledViews(**{f.name: getattr(self, f.name)[index] for f in fields(self)})
-
     @staticmethod
     def concatenate(parts: list[LabelledViews]) -> LabelledViews:
         if not parts:
@@ -52,13 +49,15 @@ class LabelledViews:
             **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(LabelledViews)}
         )
 
-    def inputs(self) -> np.ndarray:
-        """(N, 4, h, w) float32 network inputs (same scaling as ``labels.network_input``)."""
+    def inputs(self, index: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """(n, 4, h, w) float32 network inputs of the views ``index`` (default all), with the
+        scaling of ``labels.network_input``; only the RGB and depth of those views are read."""
         from fasteqa.perception.learned.labels import DEPTH_SCALE_M
 
-        x = np.empty((len(self), 4, *self.rgb.shape[1:3]), dtype=np.float32)
-        x[:, :3] = self.rgb.transpose(0, 3, 1, 2) / np.float32(255.0)
-        x[:, 3] = self.depth.astype(np.float32) / np.float32(DEPTH_SCALE_M)
+        rgb, depth = self.rgb[index], self.depth[index]
+        x = np.empty((len(rgb), 4, *rgb.shape[1:3]), dtype=np.float32)
+        x[:, :3] = rgb.transpose(0, 3, 1, 2) / np.float32(255.0)
+        x[:, 3] = depth.astype(np.float32) / np.float32(DEPTH_SCALE_M)
         return x
 
     def save(self, path: str | Path) -> None:
