@@ -45,7 +45,7 @@ DEPTH_SCALE_M = 5.0
 """Depth enters the network as depth / 5 m (0 where nothing was hit)."""
 
 
-def _centres(n_in: int, n_out: int) -> np.ndarray:
+def centres(n_in: int, n_out: int) -> np.ndarray:
     """Indices of the source rows (or columns) nearest the centres of ``n_out`` output cells."""
     return np.minimum(((np.arange(n_out) + 0.5) * n_in / n_out).astype(np.int64), n_in - 1)
 
@@ -66,14 +66,14 @@ def resize_rgb(rgb: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         for k in range(1, fx):
             sums += rows[:, k::fx]
         return sums.astype(np.float32) / np.float32(fy * fx) / np.float32(255.0)
-    return rgb[np.ix_(_centres(H, h), _centres(W, w))].astype(np.float32) / np.float32(255.0)
+    return rgb[np.ix_(centres(H, h), centres(W, w))].astype(np.float32) / np.float32(255.0)
 
 
 def sample_labels(image: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     """A label or depth image at the centres of the output cells (no averaging across labels)."""
     w, h = size
     H, W = image.shape[:2]
-    return image[np.ix_(_centres(H, h), _centres(W, w))]
+    return image[np.ix_(centres(H, h), centres(W, w))]
 
 
 def network_input(rgb: np.ndarray, depth: np.ndarray, size: tuple[int, int]) -> np.ndarray:

@@ -36,7 +36,7 @@ from scipy import ndimage
 
 from fasteqa.perception.config import NoiseConfig
 from fasteqa.perception.learned.inference import LearnedModel
-from fasteqa.perception.learned.labels import sample_labels
+from fasteqa.perception.learned.labels import centres, sample_labels
 from fasteqa.perception.learned.metrics import ViewPrediction, upsample
 from fasteqa.perception.lexical.parser import LexicalParser
 from fasteqa.perception.semantic.noise import PerceptionNoise, view_key
@@ -70,9 +70,9 @@ class _Track:
         lo, hi = np.percentile(points, 5, axis=0), np.percentile(points, 95, axis=0)
         self.low, self.high = np.minimum(self.low, lo), np.maximum(self.high, hi)
         if color is not None:
-            self.color = color * weight if self.color is None else self.color + color * weight
+            self.color = _accumulate(self.color, color * weight)
         if state is not None:
-            self.state = state * weight if self.state is None else self.state + state * weight
+            self.state = _accumulate(self.state, state * weight)
         if room is not None:
             self.room_votes[room] = self.room_votes.get(room, 0.0) + weight
 
@@ -81,12 +81,16 @@ class _Track:
         return np.maximum(self.high - self.low, 0.05)
 
 
+def _accumulate(total: np.ndarray | None, more: np.ndarray) -> np.ndarray:
+    """A running sum that starts at the first value added."""
+    return more if total is None else total + more
+
+
 def backproject(obs: Observation, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """World points (h, w, 3) of the pixel centres at ``size`` and their validity (depth > 0)."""
     w, h = size
     H, W = obs.depth.shape
-    rows = np.minimum(((np.arange(h) + 0.5) * H / h).astype(np.int64), H - 1)
-    cols = np.minimum(((np.arange(w) + 0.5) * W / w).astype(np.int64), W - 1)
+    rows, cols = centres(H, h), centres(W, w)  # the pixels ``sample_labels`` reads
     z = sample_labels(obs.depth, size).astype(np.float64)
     K = np.asarray(obs.K, dtype=np.float64)
     x = (cols[None, :] - K[0, 2]) / K[0, 0] * z
@@ -119,6 +123,7 @@ class PerceivedScene(SceneState):
         self._rooms: list[_Track] = []
         self._views: dict[tuple, tuple[ViewFacts, ViewPrediction]] = {}
         self._last = None
+        self._n_wall = sum(1 for c in model.classes["surface"] if c.startswith("wall "))
         self._match = lru_cache(maxsize=4096)(self._match_uncached)
         self._room_match = lru_cache(maxsize=1024)(self._room_match_uncached)
 
@@ -238,23 +243,20 @@ class PerceivedScene(SceneState):
     def _add_surfaces(self, t: _Track, probs: np.ndarray, labels: np.ndarray, in_room: np.ndarray) -> None:
         """Accumulate the wall-paint and floor-finish probabilities of the room's wall and floor
         pixels (those the surface head gives a wall or a floor class)."""
-        n_wall = sum(1 for c in self.model.classes["surface"] if c.startswith("wall "))
-        for attr, lo, hi in (("wall", 1, 1 + n_wall), ("floor", 1 + n_wall, probs.shape[0])):
-            mask = in_room & (labels >= lo) & (labels < hi)
-            if mask.sum() < 5:
-                continue
-            p = probs[lo:hi, mask].sum(axis=1)
-            old = getattr(t, attr)
-            setattr(t, attr, p if old is None else old + p)
+        walls = slice(1, 1 + self._n_wall)
+        floors = slice(1 + self._n_wall, probs.shape[0])
+        for attr, classes in (("wall", walls), ("floor", floors)):
+            mask = in_room & (labels >= classes.start) & (labels < classes.stop)
+            if mask.sum() >= 5:
+                setattr(t, attr, _accumulate(getattr(t, attr), probs[classes, mask].sum(axis=1)))
 
     def _publish_room(self, t: _Track) -> None:
         (x0, y0), (x1, y1) = t.low[:2], t.high[:2]
         names = self.model.classes["surface"]
-        n_wall = sum(1 for c in names if c.startswith("wall "))
         wall = names[1 + int(t.wall.argmax())].removeprefix("wall ") if t.wall is not None else None
-        floor = (
-            names[1 + n_wall + int(t.floor.argmax())].removeprefix("floor ") if t.floor is not None else None
-        )
+        floor = None
+        if t.floor is not None:
+            floor = names[1 + self._n_wall + int(t.floor.argmax())].removeprefix("floor ")
         polygon = ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
         self.rooms[t.id] = RoomInfo(t.id, t.label, t.label, polygon, floor_color=floor, wall_color=wall)
         self.room_names.add(t.label)
