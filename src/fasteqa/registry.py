@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import importlib
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any, Generic, Protocol, TypeVar
 
 from fasteqa.errors import ConfigError
@@ -131,3 +131,18 @@ class Registry(Generic[S]):
 
     def __len__(self) -> int:
         return len(self.names())
+
+
+def missing_members(obj: object, members: Sequence[tuple[str, type | None]]) -> list[str]:
+    """What ``obj`` lacks of a family's declared members, in the order given: each ``(name,
+    None)`` is a method its class must define, each ``(name, type)`` an attribute of that type
+    (listed as ``"name (a type)"``). The family checkers (policies, frontier strategies, stop
+    triggers) raise one ``ConfigError`` naming them."""
+    missing = []
+    for name, kind in members:
+        if kind is None:
+            if not callable(getattr(type(obj), name, None)):
+                missing.append(name)
+        elif not isinstance(getattr(obj, name, None), kind):
+            missing.append(f"{name} (a {kind.__name__})")
+    return missing

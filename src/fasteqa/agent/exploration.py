@@ -21,6 +21,7 @@ from fasteqa.mapping import Frontier, Mapper, PlannedPath
 from fasteqa.mapping.frontiers import frontier_cells, frontier_clusters
 from fasteqa.perception.base import RoomDetection
 from fasteqa.records import ActionKind, StepType
+from fasteqa.registry import missing_members
 from fasteqa.types import Observation, ParsedQuestion, Pose
 
 
@@ -132,9 +133,7 @@ STRATEGY_HOOKS = ("candidates", "reset", "locate", "prefer", "chosen")
 def check_strategy(strategy: object) -> None:
     """Raise ``ConfigError`` naming what ``strategy`` lacks of ``FrontierStrategy`` (a ``name``
     and the ``STRATEGY_HOOKS``; subclass it for the no-op defaults)."""
-    missing = [h for h in STRATEGY_HOOKS if not callable(getattr(type(strategy), h, None))]
-    if not isinstance(getattr(strategy, "name", None), str):
-        missing.insert(0, "name")
+    missing = missing_members(strategy, [("name", str), *((h, None) for h in STRATEGY_HOOKS)])
     if missing:
         raise ConfigError(
             f"frontier strategy {type(strategy).__name__} lacks {', '.join(missing)}: subclass "

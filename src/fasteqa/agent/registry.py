@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from fasteqa.agent.reference import DEVIATIONS, REFERENCE_OVERRIDES
 from fasteqa.errors import ConfigError
-from fasteqa.registry import Registry, load_target
+from fasteqa.registry import Registry, load_target, missing_members
 
 if TYPE_CHECKING:
     from fasteqa.config import FastEQAConfig
@@ -75,11 +75,9 @@ def check_policy(policy: object) -> None:
     from fasteqa.agent.policy import POLICY_MEMBERS, BasePolicy, FastEQAPolicy
 
     kind = type(policy).__name__
-    missing = [m for m in POLICY_MEMBERS if not callable(getattr(type(policy), m, None))]
-    if not isinstance(getattr(policy, "name", None), str):
-        missing.insert(0, "name (a str)")
-    if not isinstance(getattr(policy, "explores", None), bool):
-        missing.insert(1 if missing and missing[0].startswith("name") else 0, "explores (a bool)")
+    missing = missing_members(
+        policy, [("name", str), ("explores", bool), *((m, None) for m in POLICY_MEMBERS)]
+    )
     if missing:
         raise ConfigError(
             f"policy {kind} lacks {', '.join(missing)}: subclass fasteqa.agent.policy.BasePolicy "

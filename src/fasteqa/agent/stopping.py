@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
 
 from fasteqa.errors import ConfigError
+from fasteqa.registry import missing_members
 
 if TYPE_CHECKING:
     from fasteqa.agent.config import AgentConfig
@@ -95,9 +96,9 @@ TRIGGER_HOOKS = ("in_spin", "asks")
 
 def check_stop_trigger(trigger: object) -> None:
     """Raise ``ConfigError`` naming what ``trigger`` lacks of ``StopTrigger``."""
-    missing = [h for h in TRIGGER_HOOKS if not callable(getattr(type(trigger), h, None))]
-    if not isinstance(getattr(trigger, "asks_after_look_around", None), bool):
-        missing.append("asks_after_look_around (a bool)")
+    missing = missing_members(
+        trigger, [*((h, None) for h in TRIGGER_HOOKS), ("asks_after_look_around", bool)]
+    )
     if missing:
         raise ConfigError(
             f"stop trigger {type(trigger).__name__} lacks {', '.join(missing)}: subclass "
