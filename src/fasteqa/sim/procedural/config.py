@@ -25,6 +25,8 @@ DEFAULT_ROOM_SIZES_M: dict[str, tuple[float, float]] = {
     "garage": (3.4, 6.5),
 }
 _JAMB_M = 0.15  # wall kept on either side of a doorway, metres
+GENERATOR_VERSIONS = (1, 2)
+"""House generator versions (``HouseConfig.generator_version``); the last one is the default."""
 
 
 @dataclass(frozen=True)
@@ -61,15 +63,25 @@ class HouseConfig:
     """Most chairs around a dining table (the count is drawn from 0..max_chairs)."""
     door_clearance_m: float = 1.0
     """Depth of the box kept free of furniture in front of every doorway, metres."""
+    generator_version: int = GENERATOR_VERSIONS[-1]
+    """Which generator furnishes the houses (the floor plans are the same in every version).
+    1: furniture only keeps the doorways of a room joined by a one-cell corridor (the houses of
+    benchmark files without a ``generator`` key, and of the shipped learned-perception model);
+    2: furniture also keeps every passage between them ``min_clear_width_m`` wide."""
+    min_clear_width_m: float = 0.6
+    """Narrowest gap furniture may leave along a passage between doorways (version 2), metres."""
 
     def __post_init__(self) -> None:
-        for name in ("min_rooms", "max_rooms", "max_chairs"):
+        for name in ("min_rooms", "max_rooms", "max_chairs", "generator_version"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool):
                 raise ConfigError(f"house.{name} must be an int, got {value!r}")
         check_range("house.min_rooms", self.min_rooms, 3, 24)
         check_range("house.max_rooms", self.max_rooms, self.min_rooms, 24)
         check_range("house.max_chairs", self.max_chairs, 0, 12)
+        if self.generator_version not in GENERATOR_VERSIONS:
+            raise ConfigError(f"house.generator_version must be one of {GENERATOR_VERSIONS}, "
+                              f"got {self.generator_version!r}")
         types = tuple(self.room_types)
         if not types:
             raise ConfigError(f"house.room_types must not be empty; valid: {', '.join(ROOM_TYPES)}")
@@ -104,6 +116,7 @@ class HouseConfig:
             )
         if dhi > 1.6:
             raise ConfigError(f"house.door_width_range_m max must be <= 1.6 m, got {dhi!r}")
+        check_range("house.min_clear_width_m", self.min_clear_width_m, 2 * self.agent_radius_m, dlo)
         object.__setattr__(self, "door_width_range_m", (dlo, dhi))
         object.__setattr__(self, "opening_width_range_m", (olo, ohi))
         sizes = dict(DEFAULT_ROOM_SIZES_M)

@@ -1,5 +1,6 @@
 """Furniture placement in one room (``RoomFurnisher``): objects against walls, in rows, around
-tables, clear of doorways, with the navigable space kept connected. What goes in each room type is
+tables, clear of doorways, with the navigable space kept connected (generator version 2: through
+passages at least ``HouseConfig.min_clear_width_m`` wide). What goes in each room type is
 ``recipes``.
 
 Object frame: ``ObjectInfo.size_m`` = (extent along the object's local x, local y, height); local x
@@ -103,8 +104,10 @@ class RoomFurnisher:
         mark_box(free, self.g_origin, res, ((ix0 + ix1) / 2, (iy0 + iy1) / 2),
                  ((ix1 - ix0) / 2, (iy1 - iy0) / 2), 0)
         self.probes: list[tuple[int, int]] = []
+        self.clear_probes: list[tuple[int, int]] = []  # the same, deep enough for the clear grid
         dlen = cfg.door_clearance_m
         reach = t / 2 + cfg.agent_radius_m + 0.15  # probe depth inside the room
+        clear_reach = t / 2 + cfg.min_clear_width_m / 2 + 0.15
         for d in self.doors:
             side = self.side_of(d.center)
             if side is None:
@@ -115,6 +118,7 @@ class RoomFurnisher:
             # The gap through the wall, open to the grid border outside.
             mark_box(free, self.g_origin, res, d.center, (hw, m) if side in (0, 2) else (m, hw), 0)
             self.probes.append(_cell(self.g_origin, res, (cx + nx * reach, cy + ny * reach)))
+            self.clear_probes.append(_cell(self.g_origin, res, (cx + nx * clear_reach, cy + ny * clear_reach)))
             w = hw + 0.15
             if side in (0, 2):
                 self.keep_clear.append((cx - w, min(cy, cy + ny * dlen), cx + w, max(cy, cy + ny * dlen)))
@@ -124,22 +128,30 @@ class RoomFurnisher:
                 self.wall_busy[side].append((cy - hw - 0.1, cy + hw + 0.1))
         if not self.probes:
             self.probes.append(_cell(self.g_origin, res, self.room.center))
+            self.clear_probes.append(self.probes[0])
         self.g_nav = erode(free, res, cfg.agent_radius_m)  # walls only; objects are cut out below
         self.main_cells = self._main_count(self.g_nav)
+        # Version 2: the free space eroded by half the clear width, where a one-cell corridor is a
+        # passage min_clear_width_m wide (None: version 1, or a room whose empty floor has none).
+        self.g_clear = None
+        if cfg.generator_version >= 2:
+            clear = erode(free, res, cfg.min_clear_width_m / 2)
+            self.g_clear = clear if self._main_count(clear, self.clear_probes) >= 0 else None
 
-    def _main_count(self, nav: np.ndarray) -> int:
+    def _main_count(self, nav: np.ndarray, probes: list[tuple[int, int]] | None = None) -> int:
         """Cells of the component holding all doorway probes, or -1 if they are split apart."""
         labels, _ = ndimage.label(nav, structure=np.ones((3, 3), dtype=bool))
-        ids = {int(labels[p]) for p in self.probes}
+        ids = {int(labels[p]) for p in (self.probes if probes is None else probes)}
         if len(ids) != 1 or 0 in ids:
             return -1
         return int((labels == ids.pop()).sum())
 
     def keeps_connected(self, center, half_extents, yaw: float) -> bool:
-        """Whether adding a blocking footprint keeps every doorway of the room connected.
+        """Whether adding a blocking footprint keeps every doorway of the room connected (version
+        2: through passages ``min_clear_width_m`` wide).
 
-        The footprint grown by the agent radius is cut from the eroded free space (a little more
-        conservative than eroding again, and much faster)."""
+        The footprint grown by the agent radius (half the clear width) is cut from the eroded free
+        space (a little more conservative than eroding again, and much faster)."""
         r, res = self.config.agent_radius_m, self.config.nav_resolution_m
         nav = self.g_nav.copy()
         mark_box(nav, self.g_origin, res, center, half_extents, yaw, value=False, inflate_m=r + 0.5 * res)
@@ -149,6 +161,13 @@ class RoomFurnisher:
         allowed = ((2 * half_extents[0] + 2 * r) * (2 * half_extents[1] + 2 * r) + _LOSS_TOL_M2) / res**2
         if self.main_cells >= 0 and self.main_cells - count > allowed:
             return False
+        if self.g_clear is not None:
+            clear = self.g_clear.copy()
+            grow = self.config.min_clear_width_m / 2 + 0.5 * res
+            mark_box(clear, self.g_origin, res, center, half_extents, yaw, value=False, inflate_m=grow)
+            if self._main_count(clear, self.clear_probes) < 0:
+                return False
+            self.g_clear = clear
         self.g_nav, self.main_cells = nav, count
         return True
 
