@@ -104,10 +104,10 @@ def test_text_only_needs_a_captioner_and_says_how_to_get_one():
 def test_text_only_setting_puts_every_role_on_the_model_but_the_captioner():
     cfg = resolve(*text_only("http://127.0.0.1:9/v1")).perception
     assert cfg.oracle_roles == ("captioner",)
-    assert cfg.caption_roles == (
-        "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner"
+    assert cfg.caption_roles == (  # the chooser follows the reasoner (base.FOLLOWS)
+        "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner", "chooser"
     )  # fmt: skip
-    assert all(getattr(cfg, r) == "openai" for r in cfg.caption_roles + ("parser", "judge"))
+    assert all(cfg.backend_of(r) == "openai" for r in cfg.caption_roles + ("parser", "judge"))
     # a vision endpoint for the captioner: nothing is served by ground truth
     roles = '{"captioner": {"vision": true, "model": "vision-model"}}'
     cfg = resolve(

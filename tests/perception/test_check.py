@@ -135,7 +135,8 @@ def test_registry_matches_the_documented_roles():
         "semantic": ROLES,
         "lexical": ("parser", "judge"),
         "learned": ROLES,  # parser and judge: the lexical ones
-        "openai": ROLES,  # target_relevance and room_heatmap only from captions (vision false)
+        # target_relevance and room_heatmap only from captions (vision false); no detector
+        "openai": tuple(r for r in ROLES if r != "detector"),
         "hf": (
             "parser",
             "captioner",
@@ -144,5 +145,6 @@ def test_registry_matches_the_documented_roles():
             "question_relevance",
             "room_heatmap",
             "reasoner",
+            "chooser",
         ),
     }

@@ -111,7 +111,11 @@ def test_openai_backend_is_built_lazily_and_shared(tmp_path):
         "room_heatmap",
         "reasoner",
         "judge",
+        "chooser",
+        "detector",
     }
+    # The on-demand roles follow the reasoner and the room classifier (base.FOLLOWS).
+    assert p.chooser.backend is p.reasoner and p.detector is p.target_relevance
 
 
 def test_importing_the_default_path_does_not_import_model_libraries():

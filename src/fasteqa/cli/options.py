@@ -103,15 +103,18 @@ def perception_overrides(
     ground-truth backend; ConfigError naming it otherwise."""
     from fasteqa.cli.choices import perception_backends
     from fasteqa.config import check_choice
-    from fasteqa.perception.base import ROLES
+    from fasteqa.perception.base import ON_DEMAND_ROLES, ROLES
 
     backends = perception_backends()
     check_choice("perception backend", backend, tuple(backends))
     servable = getattr(settings, "servable_roles", None)
     if callable(servable):
         backends = dict(backends, **{backend: tuple(servable(backends[backend]))})
-    # The captioner is optional (only text-only endpoints need one; PerceptionConfig says so).
-    missing = [r for r in ROLES if r not in backends[backend] and r not in explicit and r != "captioner"]
+    # The captioner is optional (only text-only endpoints need one; PerceptionConfig says so); the
+    # on-demand roles (chooser, detector) are not set: they follow the reasoner and the room
+    # classifier (base.FOLLOWS), so that a config without them keeps its identity.
+    optional = ("captioner", *ON_DEMAND_ROLES)
+    missing = [r for r in ROLES if r not in backends[backend] and r not in explicit and r not in optional]
     if missing:
         can = {r: [b for b, roles in backends.items() if r in roles] for r in missing}
         options = "; ".join(f"{r}: {', '.join(can[r])}" for r in missing)
@@ -120,7 +123,7 @@ def perception_overrides(
             f"--perception {backend} cannot serve the role(s) {', '.join(missing)}: assign each "
             f"explicitly, e.g. {example} (backends that can: {options})"
         )
-    return {f"perception.{role}": backend for role in backends[backend]}
+    return {f"perception.{role}": backend for role in backends[backend] if role not in ON_DEMAND_ROLES}
 
 
 def progress_for(args: argparse.Namespace, total: int, label: str, **kw: Any):

@@ -33,7 +33,19 @@ ROLES = (
     "room_heatmap",
     "reasoner",
     "judge",
+    "chooser",
+    "detector",
 )
+
+ON_DEMAND_ROLES = ("chooser", "detector")
+"""Roles that only some policies call (the peer methods: prompt points, snapshot choices, object
+maps). A config that does not name a backend for one (None) serves it with the backend of the role
+it follows (``FOLLOWS``) where that backend can; ``--perception NAME`` leaves them following. A
+run lists one among its oracle roles only when it calls it (``PerceptionConfig.oracle_roles_for``)."""
+
+FOLLOWS = {"chooser": "reasoner", "detector": "room_classifier"}
+"""The role whose backend serves an on-demand role left unassigned: the chooser is the reasoner's
+model (it picks among images and text and may answer), the detector the per-view perception's."""
 
 # The default room vocabulary R is drawn from (FAST-EQA reasons about these room types).
 DEFAULT_ROOM_VOCABULARY = ROOM_TYPES
@@ -336,6 +348,30 @@ def text_only_roles(settings: object, roles: Sequence[str]) -> tuple[str, ...]:
     return tuple(settings.text_only_roles(roles)) if isinstance(settings, TextOnlyRoles) else ()
 
 
+@runtime_checkable
+class JointViewSensing(Protocol):
+    """A room classifier that may answer the view's target and question relevance in the same
+    request (the ``openai`` backend's ``joint_view``: one structured request per view on a
+    text-only endpoint)."""
+
+    def senses_jointly(self, target_relevance: object, question_relevance: object) -> bool: ...
+
+    def sense_view(
+        self, obs: Observation, vocabulary: Sequence[str], targets: Sequence[str], question: str
+    ) -> tuple[list[RoomDetection], list[float], float]: ...
+
+
+def joint_sensing(perception: Perception) -> JointViewSensing | None:
+    """The room classifier of ``perception`` when it serves the view's three per-step roles in
+    one request (``JointViewSensing``), else None."""
+    rc = perception.room_classifier
+    if isinstance(rc, JointViewSensing) and rc.senses_jointly(
+        perception.target_relevance, perception.question_relevance
+    ):
+        return rc
+    return None
+
+
 JUDGE_KINDS = ("lexical", "model")
 """What a judge can be (``KindedJudge.judge_kind``)."""
 
@@ -384,6 +420,24 @@ class Perception:
     judge: Judge | None = None
     captioner: Captioner | None = None
     """None unless some role works from captions (``PerceptionConfig.caption_roles``)."""
+    chooser: Chooser | None = None
+    """None when no backend serves it (``PerceptionConfig.backend_of``); see ``require``."""
+    detector: Detector | None = None
+    """None when no backend serves it (``PerceptionConfig.backend_of``); see ``require``."""
+
+    def require(self, role: str) -> object:
+        """The object serving ``role``; ``ConfigError`` naming the setting when none does (a
+        policy that needs the chooser or the detector asks for it when it is built)."""
+        obj = getattr(self, role, None) if role in ROLES else None
+        if obj is None:
+            from fasteqa.errors import ConfigError
+            from fasteqa.perception.registry import backends_for_role
+
+            raise ConfigError(
+                f"this policy needs the {role} role, which no backend serves here: set "
+                f"perception.{role} to one of {', '.join(backends_for_role(role))}"
+            )
+        return obj
 
     def members(self) -> list[object]:
         seen: list[object] = []
@@ -418,23 +472,29 @@ class Perception:
     def usage(self) -> dict[str, dict[str, int]]:
         """Model calls and tokens per role, summed over the backends."""
         total: dict[str, dict[str, int]] = {}
-        for obj in self.members():
-            u = getattr(obj, "usage", None)
-            if isinstance(u, Usage):
-                for role, counts in u.snapshot().items():
-                    acc = total.setdefault(role, dict.fromkeys(counts, 0))
-                    for k, v in counts.items():
-                        acc[k] = acc.get(k, 0) + v
+        for u in self._usages():
+            for role, counts in u.snapshot().items():
+                acc = total.setdefault(role, dict.fromkeys(counts, 0))
+                for k, v in counts.items():
+                    acc[k] = acc.get(k, 0) + v
         return total
 
     def provenance(self) -> dict[str, dict[str, int]]:
         """Per role, the served model ids and fallbacks counted so far (``Usage.provenance``)."""
         total: dict[str, dict[str, int]] = {}
+        for u in self._usages():
+            for role, counts in u.provenance().items():
+                acc = total.setdefault(role, {})
+                for k, v in counts.items():
+                    acc[k] = acc.get(k, 0) + v
+        return total
+
+    def _usages(self) -> list[Usage]:
+        """The distinct ``Usage`` counters of the members (a role object that wraps its backend,
+        such as a chooser, shares the backend's counter: it is summed once)."""
+        out: list[Usage] = []
         for obj in self.members():
             u = getattr(obj, "usage", None)
-            if isinstance(u, Usage):
-                for role, counts in u.provenance().items():
-                    acc = total.setdefault(role, {})
-                    for k, v in counts.items():
-                        acc[k] = acc.get(k, 0) + v
-        return total
+            if isinstance(u, Usage) and all(u is not v for v in out):
+                out.append(u)
+        return out

@@ -3,7 +3,8 @@
 For each role the backend serves, the role's methods (``base``) are called on small synthetic
 observations and the results are checked: types, shapes and value ranges (probabilities and
 heatmaps in [0, 1], rooms from the vocabulary, a parse with at least one target, a choice letter
-for a multiple-choice answer, a rating in 1..5). The first violation raises
+for a multiple-choice answer, a rating in 1..5, a chosen option with one probability per option,
+detections with a bool mask of the view's shape). The first violation raises
 ``PerceptionContractError`` naming the role and the method.
 
 A scene-aware backend (``base.SceneAware``) is bound to a tiny synthetic scene whose object and
@@ -23,6 +24,9 @@ import numpy as np
 from fasteqa.errors import FastEQAError
 from fasteqa.perception.base import (
     DEFAULT_ROOM_VOCABULARY,
+    Choice,
+    ChoiceOption,
+    Detection,
     JUDGE_KINDS,
     ROLES,
     Concurrent,
@@ -334,6 +338,57 @@ def _check_judge(obj: object, probe: _Probe) -> None:
             _fail("judge", "score", f"must return an int rating in 1..5, got {sigma!r}")
 
 
+def _check_chooser(obj: object, probe: _Probe) -> None:
+    views = probe.observations
+    h, w = views[0].shape
+    by_view = [ChoiceOption(CHOICE_LETTERS[i], f"view {i + 1}", view=v) for i, v in enumerate(views)]
+    points = [ChoiceOption(ch, pixel=(int(w * f), h - 2)) for ch, f in zip("ABC", (0.2, 0.5, 0.8), strict=True)]
+    by_text = [ChoiceOption(ch, t) for ch, t in zip("ABC", ("sofa", "stove", "lamp"), strict=True)]
+    cases = (
+        ("Which view shows the sofa?", by_view, (), True),
+        ("Which point would you explore to find the sofa?", points, views[:1], False),
+        ("Which of these objects helps to find the sofa?", by_text, (), False),
+    )
+    for prompt, options, shared, want in cases:
+        got = obj.choose(prompt, options, shared, ("sofa",), want)
+        k = len(options)
+        if not isinstance(got, Choice):
+            _fail("chooser", "choose", f"must return a Choice, got {type(got).__name__}")
+        if got.index is not None and (isinstance(got.index, bool) or got.index not in range(k)):
+            _fail("chooser", "choose", f"index must be None or in 0..{k - 1}, got {got.index!r}")
+        if not isinstance(got.answer, str):
+            _fail("chooser", "choose", f"answer must be a str, got {got.answer!r}")
+        if got.probabilities:
+            if len(got.probabilities) != k:
+                _fail("chooser", "choose", f"must give one probability per option ({k}), got {got.probabilities!r}")
+            for p in got.probabilities:
+                _probability("chooser", "choose probabilities", p)
+            if abs(sum(got.probabilities) - 1.0) > 1e-3:
+                _fail("chooser", "choose", f"probabilities must sum to 1, got {got.probabilities!r}")
+        ranking = list(got.ranking)
+        if len(set(ranking)) != len(ranking) or not set(ranking) <= set(range(k)):
+            _fail("chooser", "choose", f"ranking must list distinct option indices, got {got.ranking!r}")
+        if ranking and got.index is not None and ranking[0] != got.index:
+            _fail("chooser", "choose", f"ranking must start with the chosen option, got {got!r}")
+
+
+def _check_detector(obj: object, probe: _Probe) -> None:
+    for obs in probe.observations:
+        for classes in (None, ["sofa"]):
+            found = obj.detect(obs, classes)
+            if not isinstance(found, list) or not all(isinstance(d, Detection) for d in found):
+                _fail("detector", "detect", f"must return a list of Detection, got {found!r}")
+            for d in found:
+                if not isinstance(d.label, str) or not d.label:
+                    _fail("detector", "detect", f"label must be a non-empty str, got {d.label!r}")
+                mask = d.mask
+                if not isinstance(mask, np.ndarray) or mask.shape != obs.shape or mask.dtype != np.bool_:
+                    _fail("detector", "detect", f"mask must be a bool array of shape {obs.shape}")
+                _probability("detector", "detect score", d.score)
+                if d.instance is not None and (isinstance(d.instance, bool) or not isinstance(d.instance, int)):
+                    _fail("detector", "detect", f"instance must be None or an int, got {d.instance!r}")
+
+
 _ROLE_CHECKS: dict[str, Callable[[object, _Probe], None]] = {
     "parser": _check_parser,
     "captioner": _check_captioner,
@@ -343,4 +398,6 @@ _ROLE_CHECKS: dict[str, Callable[[object, _Probe], None]] = {
     "room_heatmap": _check_room_heatmap,
     "reasoner": _check_reasoner,
     "judge": _check_judge,
+    "chooser": _check_chooser,
+    "detector": _check_detector,
 }

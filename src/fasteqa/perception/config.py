@@ -9,13 +9,20 @@ so that building a ``PerceptionConfig`` never imports a model library.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from fasteqa.config import build_checked, check_choice, check_count, check_positive, check_range
 from fasteqa.errors import ConfigError
-from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, ROLES, servable_roles, text_only_roles
+from fasteqa.perception.base import (
+    DEFAULT_ROOM_VOCABULARY,
+    FOLLOWS,
+    ON_DEMAND_ROLES,
+    ROLES,
+    servable_roles,
+    text_only_roles,
+)
 from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
 from fasteqa.perception.shared.prompt_sets import check_prompt_set
 
@@ -129,6 +136,15 @@ class PerceptionConfig:
     """Stop decider and answerer backend."""
     judge: str = "semantic"
     """Judge of open answers; ``semantic``/``lexical`` = the deterministic lexical judge."""
+    chooser: str | None = None
+    """Chooser backend (one of K labelled options from images and text: the peer methods' prompt
+    points and snapshot choices): ``semantic`` (an oracle rule from the labels), ``learned``,
+    ``openai`` or ``hf``. None = the reasoner's backend (``base.FOLLOWS``), so that
+    ``--perception NAME`` moves it too; only policies that choose among options call it."""
+    detector: str | None = None
+    """Detector backend (object instances per view, for object maps): ``semantic`` (the instance
+    label image: an oracle) or ``learned`` (its fused instances). None = the room classifier's
+    backend where it detects (``base.FOLLOWS``); only policies that build object maps call it."""
     room_vocabulary: tuple[str, ...] = DEFAULT_ROOM_VOCABULARY
     """Room types R is drawn from and the room classifier names."""
     prompt_set: str = "default"
@@ -153,7 +169,7 @@ class PerceptionConfig:
     def __post_init__(self) -> None:
         for role in ROLES:
             backend = getattr(self, role)
-            if role == "captioner" and backend is None:
+            if backend is None and role in ("captioner", *ON_DEMAND_ROLES):
                 continue
             check_choice(f"perception.{role} backend", backend, BACKENDS.names())
             if role not in BACKENDS.get(backend).roles:
@@ -193,8 +209,8 @@ class PerceptionConfig:
         """Every role is servable with its backend's settings (``servable_roles``); a role on a
         text-only endpoint needs a captioner, and the captioner needs pixels."""
         for role in ROLES:
-            backend = getattr(self, role)
-            if role == "captioner":  # its own check, below
+            backend = self.backend_of(role)
+            if role == "captioner" or backend is None:  # the captioner: its own check, below
                 continue
             if role not in servable_roles(self.settings(backend), (role,)):
                 others = ", ".join(b for b in backends_for_role(role) if b != backend)
@@ -223,14 +239,31 @@ class PerceptionConfig:
             )
 
     def _text_only(self, role: str) -> tuple[str, ...]:
-        return text_only_roles(self.settings(getattr(self, role)), (role,))
+        backend = self.backend_of(role)
+        return () if backend is None else text_only_roles(self.settings(backend), (role,))
+
+    def backend_of(self, role: str) -> str | None:
+        """The backend serving ``role``: the one named for it, or for an on-demand role left at
+        None the backend of the role it follows (``base.FOLLOWS``) when that one can serve it
+        (with its settings); None when nothing serves the role."""
+        named = getattr(self, role)
+        if named is not None or role not in ON_DEMAND_ROLES:
+            return named
+        followed = getattr(self, FOLLOWS[role])
+        can = role in BACKENDS.get(followed).roles and servable_roles(self.settings(followed), (role,))
+        return followed if can else None
 
     @property
     def active_roles(self) -> tuple[str, ...]:
         """The roles that are built: every role, but the captioner only when some role reads
-        captions (``caption_roles``); an unused captioner is neither built nor an oracle role."""
+        captions (``caption_roles``), and the on-demand roles (chooser, detector) only where a
+        backend serves them (``backend_of``). An unused captioner is neither built nor an oracle
+        role."""
         return tuple(
-            r for r in ROLES if r != "captioner" or (self.captioner is not None and self.caption_roles)
+            r
+            for r in ROLES
+            if (r != "captioner" or (self.captioner is not None and self.caption_roles))
+            and self.backend_of(r) is not None
         )
 
     @property
@@ -250,15 +283,27 @@ class PerceptionConfig:
     @property
     def oracle_roles(self) -> tuple[str, ...]:
         """The roles served by a backend that reads the simulator's ground truth (``semantic``),
-        in role order; () for a run whose every role is served by a model or a lexical rule."""
-        return tuple(role for role in self.active_roles if BACKENDS.get(getattr(self, role)).oracle)
+        in role order; () for a run whose every role is served by a model or a lexical rule.
+        The on-demand roles (chooser, detector) are left out: a run lists them only when it calls
+        them (``oracle_roles_for``)."""
+        return self.oracle_roles_for(())
+
+    def oracle_roles_for(self, called: Sequence[str]) -> tuple[str, ...]:
+        """``oracle_roles`` plus the on-demand roles among ``called`` (the roles a run called)
+        that an oracle serves, in role order."""
+        return tuple(
+            role
+            for role in self.active_roles
+            if (role not in ON_DEMAND_ROLES or role in called)
+            and BACKENDS.get(self.backend_of(role)).oracle
+        )
 
     @property
     def backends(self) -> tuple[str, ...]:
         """The distinct backends this config uses, in role order."""
         out: list[str] = []
         for role in self.active_roles:
-            b = getattr(self, role)
+            b = self.backend_of(role)
             if b not in out:
                 out.append(b)
         return tuple(out)

@@ -22,7 +22,7 @@ def build_perception(config: PerceptionConfig | None = None) -> Perception:
     backends: dict[str, object] = {}
     chosen: dict[str, object] = {}
     for role in config.active_roles:
-        name = getattr(config, role)  # checked against the registry by PerceptionConfig
+        name = config.backend_of(role)  # checked against the registry by PerceptionConfig
         if name not in backends:
             backends[name] = build_backend(name, config)
         chosen[role] = serving(backends[name], role)

@@ -127,7 +127,8 @@ register_backend(
 register_backend(
     "learned",
     "fasteqa.perception.learned.backend:LearnedBackend",
-    ROLES,  # parser and judge: the lexical ones (neither reads the scene)
+    ROLES,  # parser and judge: the lexical ones (neither reads the scene); chooser and detector
+    # over the perceived objects
     "fasteqa.perception.learned.backend:LearnedConfig",
     "a compact network trained on rendered procedural views: pixels only, not an oracle "
     "(onnxruntime; the default model ships with the package)",
@@ -135,7 +136,9 @@ register_backend(
 register_backend(
     "openai",
     "fasteqa.perception.openai.backend:OpenAIBackend",
-    ROLES,  # target_relevance and room_heatmap only from captions (OpenAIConfig.servable_roles)
+    # target_relevance and room_heatmap only from captions (OpenAIConfig.servable_roles); the
+    # chooser in openai.chooser; no detector (a chat model gives no masks)
+    tuple(r for r in ROLES if r != "detector"),
     "fasteqa.perception.openai.config:OpenAIConfig",
     "any OpenAI-compatible chat-completions server (extra: openai)",
     cached=True,
@@ -151,6 +154,7 @@ register_backend(
         "question_relevance",
         "room_heatmap",
         "reasoner",
+        "chooser",
     ),
     "fasteqa.perception.hf.backend:HFConfig",
     "local Hugging Face models (extra: hf)",

@@ -7,6 +7,10 @@ views (pixels in, no simulator labels), never an oracle.
   backends differ only in where their facts come from;
 - room heatmap: the network's soft probability of the room's type per pixel, upsampled to the
   view (a real heatmap for the paper's post-processing to threshold);
+- chooser and detector: the semantic backend's rules (``semantic.choice.EvidenceRules``) over the
+  perceived instances: a detection is a fused object confirmed in ``min_object_views`` views,
+  its mask the pixels perceived as that object, its score the network's mean probability of the
+  object's category over them;
 - parser and judge: the lexical ones (neither reads the scene).
 
 The network runs once per distinct view (``LearnedModel``, onnxruntime on the CPU).
@@ -117,6 +121,19 @@ class LearnedBackend(SemanticBackend):
 
     def set_trial(self, trial: int) -> None:
         """The network is deterministic: every trial perceives the same."""
+
+    def label_maps(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """The perceived object and room ids per pixel (``PerceivedScene.label_maps``)."""
+        return self.scene.label_maps(obs)
+
+    def _detection_score(self, obs: Observation, object_id: int, mask: np.ndarray) -> float:
+        """The network's mean probability of the object's category over its mask."""
+        pred = self.scene.prediction(obs)
+        label = self.model.classes["category"].index(self.scene.objects[object_id].category)
+        p = pred.category[label]
+        H, W = mask.shape
+        up = p[np.ix_(np.arange(H) * p.shape[0] // H, np.arange(W) * p.shape[1] // W)]
+        return float(np.clip(up[mask].mean(), 0.0, 1.0)) if mask.any() else 0.0
 
     def heatmap(self, obs: Observation, room: str) -> np.ndarray:
         """P(room type of ``room``) per pixel, at the view's size."""

@@ -22,6 +22,8 @@ Per view (``PerceivedScene.facts``):
 
 The result per view is a ``ViewFacts`` over perceived ids (objects and rooms) and tables of
 ``ObjectInfo`` / ``RoomInfo`` built from measurements only: nothing is read from the simulator.
+The perceived ids per pixel (``label_maps``) are kept too: the detector's masks and the chooser's
+target pixels.
 Rooms are named by their type (a network cannot read "master" off a wall): a question about the
 "master bedroom" matches every perceived bedroom.
 """
@@ -86,6 +88,12 @@ def _accumulate(total: np.ndarray | None, more: np.ndarray) -> np.ndarray:
     return more if total is None else total + more
 
 
+def _upsample_nearest(image: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """A label image at ``shape`` (H, W): each pixel takes the cell it falls in."""
+    (h, w), (H, W) = image.shape[:2], shape
+    return image[np.ix_(np.arange(H) * h // H, np.arange(W) * w // W)]
+
+
 def backproject(obs: Observation, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """World points (h, w, 3) of the pixel centres at ``size`` and their validity (depth > 0)."""
     w, h = size
@@ -122,6 +130,7 @@ class PerceivedScene(SceneState):
         self._objects: list[_Track] = []
         self._rooms: list[_Track] = []
         self._views: dict[tuple, tuple[ViewFacts, ViewPrediction]] = {}
+        self._maps: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         self._last = None
         self._n_wall = sum(1 for c in model.classes["surface"] if c.startswith("wall "))
         self._match = lru_cache(maxsize=4096)(self._match_uncached)
@@ -135,8 +144,20 @@ class PerceivedScene(SceneState):
     def _facts(self, obs: Observation) -> ViewFacts:
         return self._view(obs)[0]
 
+    def label_maps(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W) perceived object ids (0: none) and perceived room ids (-1: none) of ``obs``,
+        nearest-neighbour upsampled from the network's input size. Objects not yet confirmed
+        (``min_object_views``) have their ids here but are in no view's facts."""
+        self._view(obs)
+        objects, rooms = self._maps[self._key(obs)]
+        return _upsample_nearest(objects, obs.depth.shape), _upsample_nearest(rooms, obs.depth.shape)
+
+    @staticmethod
+    def _key(obs: Observation) -> tuple:
+        return (*view_key(obs.pose), round(float(obs.T_world_camera[2, 3]) * 100))
+
     def _view(self, obs: Observation) -> tuple[ViewFacts, ViewPrediction]:
-        key = (*view_key(obs.pose), round(float(obs.T_world_camera[2, 3]) * 100))
+        key = self._key(obs)
         if key not in self._views:
             pred = self.model.predict(obs.rgb, obs.depth)
             self._views[key] = (self._perceive(obs, pred, key), pred)
@@ -153,6 +174,8 @@ class PerceivedScene(SceneState):
         room_names = self.model.classes["room"]
         surface_probs = upsample(pred.surface, shape)
         surface_map = surface_probs.argmax(axis=0)
+        object_ids = np.zeros(shape, np.int32)
+        room_id_map = np.full(shape, -1, np.int32)
         # Rooms in view: each predicted type with enough pixels joins or starts a perceived room.
         room_ids: dict[int, int] = {}
         rooms: dict[int, int] = {}
@@ -166,6 +189,7 @@ class PerceivedScene(SceneState):
             track.add(points[mask], float(n))
             self._add_surfaces(track, surface_probs, surface_map, room_map == label)
             room_ids[label] = track.id
+            room_id_map[room_map == label] = track.id
             rooms[track.id] = rooms.get(track.id, 0) + int(n)
             self._publish_room(track)
         # Objects in view: connected segments per category.
@@ -202,6 +226,8 @@ class PerceivedScene(SceneState):
                 )
                 self._count(track, objects, n, key)
                 self._publish_object(track)
+                object_ids[mask] = track.id
+        self._maps[key] = (object_ids, room_id_map)
         return ViewFacts(n_pixels, objects, rooms, key[:3])
 
     def _count(self, track: _Track, objects: dict[int, int], n: int, key) -> None:

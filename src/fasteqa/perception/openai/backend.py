@@ -95,7 +95,14 @@ class OpenAIBackend(ChatClient):
     def for_role(self, role: str) -> object:
         """The object serving ``role``: this backend, or for a role with endpoint overrides
         (``OpenAIConfig.roles``) a separate backend with its own client (made once); for target
-        relevance and the room heatmap of a text-only endpoint, ``text.CaptionRelevance``."""
+        relevance and the room heatmap of a text-only endpoint, ``text.CaptionRelevance``; for
+        the chooser, ``chooser.OpenAIChooser`` over the role's endpoint."""
+        if role == "chooser":
+            if "_chooser" not in self.__dict__:
+                from fasteqa.perception.openai.chooser import OpenAIChooser
+
+                self._chooser = OpenAIChooser(self._endpoint(role))
+            return self._chooser
         if role in ("target_relevance", "room_heatmap"):
             from fasteqa.perception.openai.text import CaptionRelevance
 

@@ -22,11 +22,13 @@ ENDPOINT_ROLES = (
     "question_relevance",
     "reasoner",
     "judge",
+    "chooser",
 )  # the room heatmap of a text-only endpoint makes no request: it has no endpoint of its own
 ENDPOINT_KEYS = ("base_url", "model", "api_key_env", "vision")
 # Roles that send views: a text-only endpoint (vision false) serves them from captions.
 VIEW_ROLES = (
-    "captioner", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner"
+    "captioner", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner",
+    "chooser",
 )
 # Roles served only from captions (a text-only endpoint): a chat model that sees the image gives
 # no calibrated image-text similarity and no dense map.

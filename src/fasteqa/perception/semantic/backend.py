@@ -22,7 +22,9 @@ and looks the ids up in the object and room tables of the scene it was bound to
 - room heatmap: 1 inside the pixels of a room of that name or type, Gaussian-smoothed at the
   borders, 0 elsewhere;
 - reasoner: ``reasoner.SemanticReasoner``: answers only from the objects visible in the
-  memory views, never from the full object table.
+  memory views, never from the full object table;
+- chooser and detector: ``choice.EvidenceRules``: the option whose view (or point) holds the most
+  target evidence; the objects of the instance label image.
 
 Scene tables, per-view pixel counts and the evidence of several views live in ``scene``.
 Optional perception noise (missed objects, confused labels) is applied to every view
@@ -43,6 +45,7 @@ from fasteqa.perception import vocabulary as V
 from fasteqa.perception.base import DEFAULT_ROOM_VOCABULARY, RoomDetection
 from fasteqa.perception.config import NoiseConfig, SemanticConfig
 from fasteqa.perception.lexical.parser import LexicalParser
+from fasteqa.perception.semantic.choice import EvidenceRules
 from fasteqa.perception.semantic.reasoner import SemanticReasoner
 from fasteqa.perception.semantic.scene import SceneBinding, SceneState, ViewFacts, norm, saturate
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
@@ -52,7 +55,7 @@ if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig
 
 
-class SemanticBackend:
+class SemanticBackend(EvidenceRules):
     """Serves every perception role from label images; see the module docstring."""
 
     def __init__(

@@ -93,6 +93,10 @@ class SceneState:
         """Whether the object (as perceived) is an instance of ``target_name``."""
         return self._match(target_name, self.category(object_id))
 
+    def names_category(self, target_name: str, category: str) -> bool:
+        """Whether an object of ``category`` would be an instance of ``target_name``."""
+        return self._match(target_name, category)
+
     def _match_uncached(self, target_name: str, category: str) -> bool:
         target = self.lexicon.canonical_object(target_name)
         if target is None:  # outside the vocabulary: the same words
