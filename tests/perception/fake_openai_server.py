@@ -34,6 +34,11 @@ class Reply:
     refusal: str | None = None
     prompt_tokens: int = 11
     completion_tokens: int = 3
+    positions: list[dict[str, float]] | None = None
+    """Per generated token, {token: probability} (the first is the one chosen); sent instead of
+    ``top_logprobs`` when the request asked for logprobs."""
+    timings: dict[str, float] | None = None
+    """llama.cpp's ``timings`` object, sent beside ``usage`` when set."""
 
 
 @dataclass
@@ -109,7 +114,10 @@ class FakeChatServer:
         if reply.status != 200:
             return self._send(handler, reply.status, _error(reply.error_message), reply.headers)
         logprobs = None
-        if body.get("logprobs") and reply.top_logprobs and reply.send_logprobs:
+        if body.get("logprobs") and reply.positions and reply.send_logprobs:
+            n = int(body.get("top_logprobs") or 1)
+            logprobs = {"content": [_position(alts, n) for alts in reply.positions]}
+        elif body.get("logprobs") and reply.top_logprobs and reply.send_logprobs:
             n = int(body.get("top_logprobs") or 1)
             alts = sorted(reply.top_logprobs.items(), key=lambda kv: -kv[1])[:n]
             chosen = alts[0][0]
@@ -145,6 +153,8 @@ class FakeChatServer:
                 "total_tokens": reply.prompt_tokens + reply.completion_tokens,
             },
         }
+        if reply.timings is not None:
+            payload["timings"] = reply.timings
         self._send(handler, 200, payload, reply.headers)
 
     @staticmethod
@@ -162,6 +172,18 @@ class FakeChatServer:
             handler.wfile.write(data)
         except (BrokenPipeError, ConnectionResetError):
             pass  # the client gave up (timeout tests)
+
+
+def _position(alternatives: dict[str, float], n: int) -> dict:
+    """One token of a logprobs ``content`` list: the first alternative is the one chosen."""
+    chosen, p = next(iter(alternatives.items()))
+    top = list(alternatives.items())[:n]
+    return {
+        "token": chosen,
+        "logprob": math.log(p),
+        "bytes": list(chosen.encode()),
+        "top_logprobs": [{"token": t, "logprob": math.log(q), "bytes": list(t.encode())} for t, q in top],
+    }
 
 
 def _error(message: str) -> dict:

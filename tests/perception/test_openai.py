@@ -337,7 +337,7 @@ def test_stop_decision_and_images(server):
     server.push(
         Reply("The sofa is clearly blue.\nStop: yes"), Reply("Not seen yet.\n**Stop:** no"), Reply("hmm")
     )
-    b = make(server)
+    b = make(server, readable_decisions=False)  # follow-ups: test_readable_decisions
     d = b.should_stop(QUESTION, PARSED, memory(2), current=obs(9))
     assert d.stop is True and "clearly blue" in d.reasoning
     assert len(image_parts(server.requests[0])) == 3
@@ -354,7 +354,7 @@ def test_answer_cot_and_no_cot(server):
     server.push(
         Reply("Picture 1 shows a blue sofa.\nAnswer: (B) blue"), Reply("Answer: green"), Reply("no idea")
     )
-    b = make(server)
+    b = make(server, readable_decisions=False)  # follow-ups: test_readable_decisions
     a = b.answer(QUESTION, PARSED, memory(2))
     assert a.answer == "B" and "blue sofa" in a.reasoning
     assert "step by step" in server.requests[0].body["messages"][0]["content"][0]["text"]

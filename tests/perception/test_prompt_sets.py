@@ -49,12 +49,50 @@ def _fields(ps: PromptSet) -> dict[str, dict]:
         "answer_no_cot": ps.reasoner_fields(COMPARE_Q, COMPARE, _memory(2)),
         "compare_targets": {"first": "bed", "others": "bed in the guest bedroom"},
         "judge": {"question": "q", "answer": "a", "extra_answers": "(none)", "prediction": "p"},
+        **_text_fields(ps),
     }
 
 
+def _text_fields(ps: PromptSet) -> dict[str, dict]:
+    """The fields of the caption prompts (text-only endpoints), the bounded stop check, the
+    follow-ups and the one-request-per-view prompt."""
+    views = {"view_descriptions": "View 1, kept for 'bed' (step 3): a bedroom with a bed"}
+    stop = {**ps.reasoner_fields(COMPARE_Q, COMPARE, _memory(2), current=True), **views}
+    answer = {**ps.reasoner_fields(COMPARE_Q, COMPARE, _memory(2)), **views}
+    caption = {"caption": "a bedroom with a bed"}
+    return {
+        "stop_text": stop,
+        "stop_brief_text": {**stop, "max_words": 60},
+        "stop_brief": {**ps.reasoner_fields(COMPARE_Q, COMPARE, _memory(2), current=True), "max_words": 60},
+        "answer_text": answer,
+        "answer_no_cot_text": answer,
+        "classify_room_text": {"rooms": "kitchen, bedroom", **caption},
+        "question_relevance_text": {"question": "Where is the mug?", **caption},
+        "target_relevance_text": {"target": "mug", **caption},
+        "stop_follow_up": {},
+        "answer_follow_up": {"choices": "A. yes; B. no", "answer_format": "the letter (A, B)"},
+        "answer_follow_up_open": {"question": "Where is the mug?"},
+        "view_text": {
+            "question": "Where is the mug?", "target_lines": "- target_1: mug", "target_keys": '"target_1"',
+            "rooms": "kitchen, bedroom", **caption,
+        },
+    }
+
+
+def test_static_first_puts_the_views_last():
+    ps = PromptSet("static-first")
+    for name in ("stop_text", "stop_brief_text", "answer_text", "answer_no_cot_text", "classify_room_text"):
+        fields = _text_fields(ps)[name]
+        text = ps.render(name, **fields)
+        dynamic = "a bedroom with a bed"
+        assert text.rstrip().endswith(dynamic), name
+        if "question" in fields:
+            assert text.index(COMPARE_Q.question) < text.index(dynamic), name
+
+
 def test_unknown_prompt_set_is_refused_with_the_valid_ones():
-    assert PROMPT_SETS == ("default", "reference")
-    with pytest.raises(ConfigError, match="unknown perception.prompt_set 'paper'; valid: default, reference"):
+    assert PROMPT_SETS == ("default", "reference", "static-first")
+    with pytest.raises(ConfigError, match="unknown perception.prompt_set 'paper'; valid: default, reference, static-first"):
         PerceptionConfig(prompt_set="paper")
     with pytest.raises(ConfigError, match="valid: default, reference"):
         PromptSet("Reference")

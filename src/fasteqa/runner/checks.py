@@ -4,7 +4,9 @@ loads (and the GPUs its Ray tasks ask for)."""
 
 from __future__ import annotations
 
+import dataclasses as dc
 import os
+from dataclasses import dataclass
 from typing import Any
 
 from fasteqa.errors import ConfigError, ModelResponseError
@@ -64,43 +66,75 @@ def hf_resources(config: Any, opts: Any) -> tuple[float, str | None]:
     return 0.0, f"hf backend ({', '.join(roles)}): --workers {n} loads {copies} of {models} {where}"
 
 
-def preflight(config: Any) -> None:
+@dataclass(frozen=True)
+class EndpointCheck:
+    """What the pre-flight measured of one endpoint: the roles it serves, its speed
+    (``OpenAIConfig.measured_speed``) and the line that says so."""
+
+    roles: tuple[str, ...]
+    speed: dict[str, float]
+    line: str
+
+
+def preflight(config: Any) -> list[EndpointCheck]:
     """Check every model endpoint ``config`` uses before the first episode: the key variable is
-    set (for the OpenAI API) and the server answers a minimal request. Raises
-    ``ModelResponseError`` (one line naming the roles, the model and the server) otherwise."""
+    set (for the OpenAI API) and the server answers one short request, which also measures its
+    latency and generation rate (``perception.openai.speed``). Raises ``ModelResponseError`` (one
+    line naming the roles, the model and the server) otherwise. Returns one ``EndpointCheck``
+    per endpoint (``with_measured_speed`` gives the episodes those figures)."""
     perception = getattr(config, "perception", None)
     settings = getattr(perception, "openai", None)
     try:
         from fasteqa.perception.base import ROLES
     except ImportError:
-        return
+        return []
     active = getattr(perception, "active_roles", ROLES)  # an unused captioner is not called
     roles = [r for r in active if getattr(perception, r, None) == "openai"]
     if not roles or settings is None:
-        return
+        return []
     endpoints = getattr(settings, "endpoints", None)
     groups = endpoints(roles) if callable(endpoints) else {None: roles}
-    for group in groups.values():  # each endpoint once (per-role overrides: perception.openai.roles)
-        _preflight_endpoint(serving(settings, group[0]), group)
+    # each endpoint once (per-role overrides: perception.openai.roles)
+    return [_preflight_endpoint(serving(settings, group[0]), group) for group in groups.values()]
 
 
-def _preflight_endpoint(settings: Any, roles: list[str]) -> None:
-    import dataclasses as dc
+def with_measured_speed(config: Any, checks: list[EndpointCheck]) -> Any:
+    """``config`` with each checked endpoint's speed in ``perception.openai.measured_speed``
+    (or in the override of the roles on their own endpoint), where none was set by hand: what
+    the episodes run with (config.json keeps the configured values)."""
+    settings = getattr(getattr(config, "perception", None), "openai", None)
+    if settings is None or not checks:
+        return config
+    shared, roles = None, {r: dict(v) for r, v in settings.roles.items()}
+    for check in checks:
+        own = [r for r in check.roles if r in roles]
+        for r in own:
+            roles[r].setdefault("measured_speed", check.speed)
+        if len(own) < len(check.roles):
+            shared = check.speed
+    new = dc.replace(settings, roles=roles)
+    if shared is not None and not settings.measured_speed:
+        new = dc.replace(new, measured_speed=shared)
+    return dc.replace(config, perception=dc.replace(config.perception, openai=new))
 
-    from fasteqa.perception.openai.chat import ChatClient
+
+def _preflight_endpoint(settings: Any, roles: list[str]) -> EndpointCheck:
+    from fasteqa.perception.openai.chat import OPENAI_API_URL, ChatClient, resolved_base_url
+    from fasteqa.perception.openai.speed import measure_speed, speed_line
 
     names = ", ".join(roles)
-    if settings.base_url is None and not os.environ.get(settings.api_key_env):
+    if resolved_base_url(settings.base_url) == OPENAI_API_URL and not os.environ.get(settings.api_key_env):
         raise ConfigError(
             f"environment variable {settings.api_key_env} holds no API key (needed by the openai "
             f"backend for {names})"
         )
     quick = dc.replace(
-        settings, timeout_s=min(settings.timeout_s, 15.0), max_retries=min(settings.max_retries, 1)
+        settings, timeout_s=min(settings.timeout_s, 15.0), max_retries=min(settings.max_retries, 1),
+        derive_timeouts=False,
     )
     client = ChatClient(quick)
     try:
-        client.chat("preflight", [{"role": "user", "content": "Reply with the word OK."}], max_tokens=1)
+        speed, reply = measure_speed(client)
     except ModelResponseError as e:
         raise ModelResponseError(
             f"pre-flight check failed for the openai backend ({names}): {e}",
@@ -111,3 +145,5 @@ def _preflight_endpoint(settings: Any, roles: list[str]) -> None:
         ) from e
     except ConfigError as e:
         raise ConfigError(f"pre-flight check failed for the openai backend ({names}): {e}") from e
+    measured = ChatClient(dc.replace(settings, measured_speed=settings.measured_speed or speed))
+    return EndpointCheck(tuple(roles), speed, speed_line(measured, reply, roles))

@@ -48,6 +48,7 @@ from fasteqa.perception.base import Captioner, RoomDetection
 from fasteqa.perception.cache import ResponseCache
 from fasteqa.perception.lexical.lexicon import yes_no
 from fasteqa.perception.lexical.parser import ParserFallback
+from fasteqa.perception.openai import decisions, view
 from fasteqa.perception.openai.chat import BODY_FAILURES, ChatClient, ChatReply, OpenAIConfig
 from fasteqa.perception.shared import prompts
 from fasteqa.perception.shared.captions import CaptionSource, text_prompt, view_descriptions
@@ -241,6 +242,11 @@ class OpenAIBackend(ChatClient):
         named = obj.get("rooms") if obj is not None else None
         if not isinstance(named, list):
             named = prompts.vocabulary_mentions(reply.text, vocabulary)
+        return self._rooms_named(named, vocabulary)
+
+    @staticmethod
+    def _rooms_named(named: Sequence, vocabulary: Sequence[str]) -> list[RoomDetection]:
+        """The room types of ``vocabulary`` in ``named``, once each, in order."""
         by_norm = {v.lower(): v for v in vocabulary}
         out: list[RoomDetection] = []
         for r in named:
@@ -248,6 +254,52 @@ class OpenAIBackend(ChatClient):
             if v is not None and all(d.room != v for d in out):
                 out.append(RoomDetection(v, 1.0))
         return out
+
+    def senses_jointly(self, target_relevance: object, question_relevance: object) -> bool:
+        """Whether one request per view serves this room classifier, ``target_relevance`` and
+        ``question_relevance`` (``joint_view`` on a text-only endpoint serving all three)."""
+        from fasteqa.perception.openai.text import CaptionRelevance
+
+        return (
+            self.config.joint_view
+            and not self.config.vision
+            and question_relevance is self
+            and isinstance(target_relevance, CaptionRelevance)
+            and target_relevance.backend is self
+        )
+
+    def sense_view(
+        self, obs: Observation, vocabulary: Sequence[str], targets: Sequence[str], question: str
+    ) -> tuple[list[RoomDetection], list[float], float]:
+        """(rooms in view, p("yes") per target, p("yes") for the question) from one structured
+        request (``view``); a reply that cannot be read is served by the separate requests
+        (counted as ``joint_view_split``)."""
+        fields = view.view_fields(vocabulary, targets, question, self._captions.caption_of(obs))
+        reply = self._ask(
+            "room_classifier", self.prompts.render("view_text", **fields), json_mode=True,
+            schema=view.view_schema(vocabulary, len(targets)), logprobs=True,
+            max_tokens=view.view_max_tokens(len(targets)),
+        )
+        obj = None if self._refused(reply) else prompts.extract_json_object(reply.text)
+        read = view.read_view(obj, len(targets)) if obj is not None else None
+        if read is None:
+            self.note_fallback("room_classifier", "joint_view_split")
+            from fasteqa.perception.openai.text import CaptionRelevance
+
+            rooms = self.classify(obs, vocabulary)
+            return rooms, list(CaptionRelevance(self).score(obs, targets)), self.p_yes(obs, question)
+        named, target_yes, question_yes = read
+        said = [*target_yes, question_yes]
+        probs = decisions.yes_positions(reply.top_logprobs)
+        if len(probs) == len(said) and all((p >= 0.5) == y for p, y in zip(probs, said, strict=True)):
+            with self._lock:
+                self.p_yes_source["logprobs"] += len(said)
+        else:
+            probs = [1.0 if y else 0.0 for y in said]
+            with self._lock:
+                self.p_yes_source["text"] += len(said)
+                self.usage.fallback("room_classifier", "p_yes_text")
+        return self._rooms_named(named, vocabulary), probs[:-1], probs[-1]
 
     def p_yes(self, obs: Observation, question: str) -> float:
         """p("yes") that the view suffices to answer ``question`` (see the module docstring)."""
@@ -282,17 +334,52 @@ class OpenAIBackend(ChatClient):
         memory: Sequence[MemoryItem],
         current: Observation | None = None,
     ) -> StopDecision:
-        """Stop when the final line says "Stop: yes"; unreadable -> continue (counted)."""
+        """Stop when the final line says "Stop: yes"; unreadable: read by a follow-up
+        (``decisions``), else continue (counted)."""
         memory = self._capped(memory, 1 if current is not None else 0)
         fields = self.prompts.reasoner_fields(question, parsed, memory, current is not None)
-        prompt, images = self._memory_prompt("stop", fields, parsed, memory, current)
-        reply = self._ask("reasoner", prompt, images)
+        brief = self.config.stop_max_tokens
+        if brief is not None:  # a bounded reasoning, the verdict in the same fixed last line
+            fields["max_words"] = max(10, int(brief * 0.6))
+        name = "stop" if brief is None else "stop_brief"
+        prompt, images = self._memory_prompt(name, fields, parsed, memory, current)
+        asked = self._messages(prompt, images)
+        reply = self.chat("reasoner", *asked, max_tokens=brief)
         if self._refused(reply):
             self._raise_refusal("reasoner", reply)
         decision = prompts.parse_stop(reply.text)
         if decision is None:
             self.note_fallback("reasoner", "unread_stop")
+            if self.config.readable_decisions:
+                decision = self._follow_up_stop(asked, reply.text)
         return StopDecision(stop=bool(decision), reasoning=reply.text.strip())
+
+    def _messages(self, prompt: str, images: Sequence[np.ndarray]) -> tuple[list[dict], list[str]]:
+        """(messages, image hashes) of a one-prompt request."""
+        content, hashes = self._content(prompt, images)
+        return [{"role": "user", "content": content}], hashes
+
+    def _follow_up(self, asked: tuple[list[dict], list[str]], said: str, prompt: str, **kw) -> ChatReply:
+        """A short follow-up to the reasoner's reply ``said`` to ``asked`` (same conversation, so
+        a prompt cache reuses it)."""
+        messages, hashes = asked
+        turn = [{"role": "assistant", "content": said}, {"role": "user", "content": prompt}]
+        return self.chat("reasoner", messages + turn, hashes, max_tokens=self.config.follow_up_max_tokens, **kw)
+
+    def _follow_up_stop(self, asked, said: str) -> bool | None:
+        reply = self._follow_up(
+            asked, said, self.prompts.render("stop_follow_up"), json_mode=True,
+            schema=decisions.STOP_SCHEMA, logprobs=True,
+        )
+        verdict = None if self._refused(reply) else decisions.stop_in_reply(reply.text)
+        if verdict is not None:
+            self.note_fallback("reasoner", "stop_follow_up")
+            return verdict
+        p = decisions.yes_from_logprobs(reply.top_logprobs)
+        if p is not None:
+            self.note_fallback("reasoner", "stop_logprobs")
+            return p >= 0.5
+        return None
 
     def answer(
         self,
@@ -306,14 +393,50 @@ class OpenAIBackend(ChatClient):
         fields = self.prompts.reasoner_fields(question, parsed, memory)
         name = "answer" if chain_of_thought else "answer_no_cot"
         prompt, images = self._memory_prompt(name, fields, parsed, memory)
-        reply = self._ask("reasoner", prompt, images)
+        asked = self._messages(prompt, images)
+        reply = self.chat("reasoner", *asked)
         if self._refused(reply):
             self._raise_refusal("reasoner", reply)
         value = prompts.parse_answer(reply.text, question)
+        if question.choices is None and value is not None and not prompts.final_value(reply.text, "answer"):
+            value = None if self.config.readable_decisions else value  # a last line is no answer line
         if value is None:
             self.note_fallback("reasoner", "unread_answer")
+            if self.config.readable_decisions:
+                value = self._follow_up_answer(asked, reply.text, question)
         reasoning = reply.text.strip() if chain_of_thought else ""
         return AnswerResult(answer=value or "", reasoning=reasoning, raw=reply.text)
+
+    def _follow_up_answer(self, asked, said: str, question: EpisodeTask) -> str:
+        """The answer of a reply that gives none (``decisions``); never empty."""
+        if not question.choices:
+            prompt = self.prompts.render("answer_follow_up_open", question=question.question)
+            reply = self._follow_up(asked, said, prompt)
+            value = None if self._refused(reply) else decisions.short_answer(reply.text)
+            if value is not None:
+                self.note_fallback("reasoner", "answer_follow_up")
+                return value
+            self.note_fallback("reasoner", "answer_last_line")
+            return decisions.short_answer("\n".join(reversed(said.strip().splitlines()))) or "unknown"
+        letters = decisions.letters_of(question)
+        prompt = self.prompts.render(
+            "answer_follow_up", choices=prompts.choices_text(question.choices),
+            answer_format=prompts.answer_format(question),
+        )
+        reply = self._follow_up(
+            asked, said, prompt, json_mode=True, schema=decisions.choice_schema(letters), logprobs=True
+        )
+        for kind, read in (
+            ("answer_follow_up", lambda: None if self._refused(reply) else decisions.choice_in_reply(reply.text, question)),
+            ("answer_logprobs", lambda: decisions.letter_from_logprobs(reply.top_logprobs, letters)),
+            ("answer_mentioned", lambda: decisions.mentioned_choice(said, question)),
+            ("answer_first_choice", lambda: letters[0]),
+        ):
+            value = read()
+            if value is not None:
+                self.note_fallback("reasoner", kind)
+                return value
+        raise AssertionError("unreachable: the first choice is always there")
 
     def _capped(self, memory: Sequence[MemoryItem], extra: int) -> list[MemoryItem]:
         """The memory views that fit ``max_images_per_request`` beside ``extra`` other images: the

@@ -52,6 +52,19 @@ class ChatReply:
     top_logprobs: tuple[tuple[tuple[str, float], ...], ...] | None = None
     prompt_tokens: int = 0
     completion_tokens: int = 0
+    timings: dict | None = None
+    """llama.cpp's ``timings`` of the reply (prompt_ms, predicted_per_token_ms, ...) when the
+    server sent them; None otherwise."""
+
+
+# The OpenAI client's own default, when neither ``base_url`` nor ``$OPENAI_BASE_URL`` is set.
+OPENAI_API_URL = "https://api.openai.com/v1"
+
+
+def resolved_base_url(base_url: str | None) -> str:
+    """The server a client made with ``base_url`` talks to: it, else ``$OPENAI_BASE_URL`` (which
+    the OpenAI client reads), else the OpenAI API."""
+    return base_url or os.environ.get("OPENAI_BASE_URL") or OPENAI_API_URL
 
 
 class ChatClient:
@@ -70,6 +83,7 @@ class ChatClient:
         self._schema_ok = config.json_schema
         self._json_ok = config.json_mode
         self._logprobs_ok = config.logprobs
+        self._served_id = ""  # the model id the server reported last (error messages)
         self.trial = 0
         """The trial of the question being answered (``set_trial``): offsets the sampling seed
         and keys the cache for trials after the first."""
@@ -97,14 +111,14 @@ class ChatClient:
                 raise BackendNotInstalled("openai", extra="openai") from e
             key = os.environ.get(self.config.api_key_env, "")
             if not key:
-                if self.config.base_url is None:
+                if self.server == OPENAI_API_URL:
                     raise ConfigError(f"environment variable {self.config.api_key_env} holds no API key")
                 key = "no-key"
             self._secret = key
             register_secret(key)
             self._client = openai.OpenAI(
                 api_key=key,
-                base_url=self.config.base_url,
+                base_url=self.server,
                 timeout=self.config.timeout_s,
                 max_retries=self.config.max_retries,
             )
@@ -116,8 +130,25 @@ class ChatClient:
 
     @property
     def server(self) -> str:
-        """The endpoint, as error messages name it."""
-        return self.config.base_url or "https://api.openai.com/v1"
+        """The endpoint actually used (``resolved_base_url``), as error messages name it."""
+        return resolved_base_url(self.config.base_url)
+
+    def request_timeout_s(self, max_tokens: int, prompt_chars: int = 0, n_images: int = 0) -> float:
+        """The timeout of one request that may produce ``max_tokens`` tokens from a prompt of
+        ``prompt_chars`` characters and ``n_images`` images: ``timeout_margin`` x its expected
+        time at the ``measured_speed`` (about 3.5 characters and 800 tokens per image to a
+        token), never below ``timeout_s``; ``timeout_s`` without a measurement."""
+        c = self.config
+        speed = c.measured_speed
+        if not c.derive_timeouts or "s_per_token" not in speed:
+            return c.timeout_s
+        prompt_tokens = prompt_chars / 3.5 + 800 * n_images
+        expected = (
+            speed.get("latency_s", 0.0)
+            + prompt_tokens * speed.get("prompt_s_per_token", 0.0)
+            + max_tokens * speed["s_per_token"]
+        )
+        return max(c.timeout_s, round(c.timeout_margin * expected, 1))
 
     def note_fallback(self, role: str, kind: str) -> None:
         """Count a fallback of ``kind`` in ``role`` (``fallbacks`` and the per-role usage)."""
@@ -126,10 +157,12 @@ class ChatClient:
             self.usage.fallback(role, kind)
 
     def _fail(self, role: str, kind: str, detail: str) -> ModelResponseError:
-        """The error of a failed ``role`` call, naming role, model and server."""
-        model = self.config.model
-        msg = self._scrub(f"{role} request to model {model!r} at {self.server} failed ({kind}): {detail}")
-        return ModelResponseError(msg, role=role, model=self.config.model, server=self.server, kind=kind)
+        """The error of a failed ``role`` call, naming role, model (and the id the server last
+        reported for it) and the server actually used."""
+        model, served = self.config.model, self._served_id
+        said = f"model {model!r}" + (f" (served as {served!r})" if served and served != model else "")
+        msg = self._scrub(f"{role} request to {said} at {self.server} failed ({kind}): {detail}")
+        return ModelResponseError(msg, role=role, model=served or model, server=self.server, kind=kind)
 
     def _content(self, prompt: str, images: Sequence[np.ndarray]) -> tuple[object, list[str]]:
         """The user message content (plain text, or text + image parts) and the image hashes."""
@@ -184,8 +217,11 @@ class ChatClient:
                     self.usage.add(role, cached=True)
                     self.usage.served_by(role, reply.served_model or c.model)
                 return reply
-        reply = self._request(role, messages, params)
+        chars = sum(len(_text_of(m)) for m in messages)
+        timeout_s = self.request_timeout_s(int(params["max_tokens"]), chars, len(image_hashes))
+        reply = self._request(role, messages, params, timeout_s)
         with self._lock:
+            self._served_id = reply.served_model or self._served_id
             self.usage.add(role, reply.prompt_tokens, reply.completion_tokens)
             self.usage.served_by(role, reply.served_model or c.model)
         log.debug("openai %s: %d+%d tokens", role, reply.prompt_tokens, reply.completion_tokens)
@@ -193,13 +229,15 @@ class ChatClient:
             self.cache.put(key, _reply_to_json(reply), role=role, model=c.model)
         return reply
 
-    def _request(self, role: str, messages: list[dict], params: dict) -> ChatReply:
+    def _request(
+        self, role: str, messages: list[dict], params: dict, timeout_s: float | None = None
+    ) -> ChatReply:
         """One completion; a malformed, HTML or empty body is asked for again (up to
         ``max_retries`` times) like the client retries a 5xx."""
         attempts = 1 + self.config.max_retries
         for attempt in range(attempts):
             try:
-                return self._request_once(role, messages, params)
+                return self._request_once(role, messages, params, timeout_s)
             except ModelResponseError as e:
                 if e.kind not in BODY_FAILURES or attempt + 1 >= attempts:
                     raise
@@ -207,15 +245,18 @@ class ChatClient:
                 time.sleep(min(0.5 * 2**attempt, 4.0))
         raise AssertionError("unreachable")
 
-    def _request_once(self, role: str, messages: list[dict], params: dict) -> ChatReply:
+    def _request_once(
+        self, role: str, messages: list[dict], params: dict, timeout_s: float | None = None
+    ) -> ChatReply:
         import openai
 
         client = self._get_client()
+        timeout_s = self.config.timeout_s if timeout_s is None else timeout_s
         try:
             while True:
                 try:
                     resp = client.chat.completions.create(
-                        model=self.config.model, messages=messages, **params
+                        model=self.config.model, messages=messages, timeout=timeout_s, **params
                     )
                     break
                 except openai.BadRequestError as e:
@@ -223,7 +264,7 @@ class ChatClient:
                     if not self._drop_optional(role, params, str(e)):
                         raise
         except openai.APITimeoutError as e:
-            raise self._fail(role, "timeout", f"no reply within {self.config.timeout_s:g} s") from e
+            raise self._fail(role, "timeout", f"no reply within {timeout_s:g} s") from e
         except openai.APIConnectionError as e:
             raise self._fail(role, "connection", f"{type(e).__name__}: {e}") from e
         except openai.APIStatusError as e:
@@ -245,10 +286,11 @@ class ChatClient:
         lp = getattr(choice, "logprobs", None)
         if lp is not None and getattr(lp, "content", None):
             top = tuple(
-                tuple((a.token, float(a.logprob)) for a in (t.top_logprobs or [t])) for t in lp.content[:4]
+                tuple((a.token, float(a.logprob)) for a in (t.top_logprobs or [t])) for t in lp.content
             )
         usage = getattr(resp, "usage", None)
         served = getattr(resp, "model", None)
+        timings = getattr(resp, "timings", None)
         fingerprint = getattr(resp, "system_fingerprint", None)
         return ChatReply(
             text=msg.content or "",
@@ -258,6 +300,7 @@ class ChatClient:
             top_logprobs=top,
             prompt_tokens=int(getattr(usage, "prompt_tokens", 0) or 0),
             completion_tokens=int(getattr(usage, "completion_tokens", 0) or 0),
+            timings=dict(timings) if isinstance(timings, dict) else None,
         )
 
     def _drop_optional(self, role: str, params: dict, message: str) -> bool:
@@ -311,6 +354,14 @@ def _strip_images(message: dict) -> dict:
     if isinstance(content, list):
         content = [p if p.get("type") != "image_url" else {"type": "image_url"} for p in content]
     return {"role": message.get("role"), "content": content}
+
+
+def _text_of(message: dict) -> str:
+    """The text of a message (its text parts, for one with images)."""
+    content = message.get("content")
+    if isinstance(content, list):
+        return " ".join(str(p.get("text", "")) for p in content if isinstance(p, dict))
+    return str(content or "")
 
 
 def _reply_to_json(reply: ChatReply) -> dict:

@@ -24,7 +24,7 @@ ENDPOINT_ROLES = (
     "judge",
     "chooser",
 )  # the room heatmap of a text-only endpoint makes no request: it has no endpoint of its own
-ENDPOINT_KEYS = ("base_url", "model", "api_key_env", "vision")
+ENDPOINT_KEYS = ("base_url", "model", "api_key_env", "vision", "measured_speed")
 # Roles that send views: a text-only endpoint (vision false) serves them from captions.
 VIEW_ROLES = (
     "captioner", "room_classifier", "target_relevance", "question_relevance", "room_heatmap", "reasoner",
@@ -33,6 +33,9 @@ VIEW_ROLES = (
 # Roles served only from captions (a text-only endpoint): a chat model that sees the image gives
 # no calibrated image-text similarity and no dense map.
 CAPTION_ONLY_ROLES = ("target_relevance", "room_heatmap")
+
+# What ``measured_speed`` holds (the pre-flight's figures, ``speed.measure_speed``).
+SPEED_KEYS = ("latency_s", "s_per_token", "prompt_s_per_token")
 
 # Bodies that are asked for again: what a flaky proxy or an overloaded server sends now and then.
 BODY_FAILURES = ("malformed", "html", "empty")
@@ -102,6 +105,38 @@ class OpenAIConfig:
     judge_prompt_file: str | None = None
     """A user-supplied judge prompt (fields ``{question}``, ``{answer}``, ``{extra_answers}``,
     ``{prediction}``); None = the packaged ``judge`` prompt."""
+    readable_decisions: bool = True
+    """Every decision is read while the server answers: a multiple-choice answer (or a stop
+    verdict) that the reasoning's final line does not give is asked for again in a short
+    constrained follow-up (a JSON schema whose value is one of the option letters, or yes / no;
+    ``follow_up_max_tokens``; the reasoning given as context), else read from the follow-up's
+    log-probabilities, else (answers only) the option the reasoning names last, else the first
+    option; an open answer without an "Answer:" line is asked for in a follow-up for the short
+    answer only. Each path is counted (``fallbacks``). False: an unreadable stop means
+    "continue" and an unreadable answer is "" (what runs did before the field existed)."""
+    follow_up_max_tokens: int = 24
+    """Completion token limit of those follow-ups."""
+    stop_max_tokens: int | None = None
+    """Completion token limit of the stop check's reasoning; set, the stop prompt asks for a
+    short reasoning (about 3/4 of this many words at most) ending in the fixed verdict line (the
+    ``stop_brief`` prompts). None: ``max_tokens`` and the plain ``stop`` prompt (as before)."""
+    joint_view: bool = False
+    """On a text-only endpoint serving the room classifier, target relevance and question
+    relevance alike: one structured request per view (rooms in view, yes / no per target,
+    yes / no for the question, one JSON schema; p("yes") from the log-probabilities of each
+    yes / no where the server returns them) instead of 2 + number of targets requests. It is
+    counted under ``room_classifier``."""
+    derive_timeouts: bool = True
+    """Each request's timeout is derived from the endpoint's speed (``measured_speed``, measured
+    by the pre-flight) and the tokens it may produce: ``timeout_margin`` x (latency + prompt
+    tokens x prompt time per token + max_tokens x time per token), never below ``timeout_s``.
+    False (or no measurement): ``timeout_s`` for every request."""
+    timeout_margin: float = 2.0
+    """Factor on the expected time of a request, for its derived timeout."""
+    measured_speed: Mapping[str, float] = field(default_factory=dict)
+    """The endpoint's speed, {latency_s, s_per_token, prompt_s_per_token}: filled for the
+    episodes by the pre-flight (config.json keeps what was configured, normally empty); may be
+    set by hand for runs without a pre-flight."""
 
     def __post_init__(self) -> None:
         if not self.model:
@@ -134,6 +169,21 @@ class OpenAIConfig:
         check_choice("openai.image_detail", self.image_detail, ("auto", "low", "high"))
         check_range("openai.top_logprobs", self.top_logprobs, 1, 20)
         check_count("openai.max_concurrency", self.max_concurrency)
+        for name in ("readable_decisions", "joint_view", "derive_timeouts"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"openai.{name} must be true or false, got {getattr(self, name)!r}")
+        check_count("openai.follow_up_max_tokens", self.follow_up_max_tokens)
+        if self.stop_max_tokens is not None:
+            check_count("openai.stop_max_tokens", self.stop_max_tokens)
+        check_range("openai.timeout_margin", self.timeout_margin, 1.0, 100.0)
+        speed = self.measured_speed
+        if not isinstance(speed, Mapping) or set(speed) - set(SPEED_KEYS) or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) or not v >= 0 for v in speed.values()
+        ):
+            raise ConfigError(
+                f"openai.measured_speed must map {', '.join(SPEED_KEYS)} to numbers >= 0, got {speed!r}"
+            )
+        object.__setattr__(self, "measured_speed", {k: float(v) for k, v in speed.items()})
         if not self.room_vocabulary:
             raise ConfigError("openai.room_vocabulary must not be empty")
         if not isinstance(self.roles, Mapping):

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from fasteqa.perception.base import Perception, RoomDetection, concurrency_of
+from fasteqa.perception.base import Perception, RoomDetection, concurrency_of, joint_sensing
 from fasteqa.types import Observation
 
 __all__ = ["concurrency_of", "sense_view"]
@@ -32,7 +32,12 @@ def sense_view(
     question: str,
 ) -> tuple[list[RoomDetection], list[float], float]:
     """(rooms in view, relevance per target, p("yes")) of ``obs``: the three per-step calls,
-    concurrently where their backends allow it (module docstring)."""
+    concurrently where their backends allow it (module docstring), or one request where the
+    room classifier serves all three (``base.joint_sensing``)."""
+    joint = joint_sensing(perception)
+    if joint is not None:
+        rooms, clip, vqa = joint.sense_view(obs, vocabulary, list(targets), question)
+        return rooms, clip, vqa
     calls: list[tuple[object, Callable[[], Any]]] = [
         (perception.room_classifier, lambda: perception.room_classifier.classify(obs, vocabulary)),
         (perception.target_relevance, lambda: perception.target_relevance.score(obs, list(targets))),

@@ -5,7 +5,11 @@ description and the intent of its public code: the parser guesses the rooms of v
 and shows five examples (multiple choice, open and multi-target comparison questions); the room,
 relevance, stop and answer prompts are worded after the paper. A set other than ``default`` is a
 folder ``fasteqa/prompts/<set>/`` holding the templates it rewords; every other template (the
-judge's, the JSON retry) is the default one. Both sets fill the same fields.
+judge's, the JSON retry) is the default one. ``static-first`` is the default wording of the
+caption prompts (text-only endpoints) with the part that stays the same within an episode first
+(instructions, question, choices, targets) and the views' descriptions last, so that a server's
+prompt cache (llama.cpp, vLLM) reuses the start of one request in the next. Every set fills the
+same fields.
 
 Multi-target comparison questions (parsed type ``comparison`` with two or more targets) get the
 ``compare_targets`` line in their answer prompt: compare the first target with each other one.
@@ -24,7 +28,7 @@ from fasteqa.perception.shared import prompts
 from fasteqa.records import MemoryItem
 from fasteqa.types import EpisodeTask, ParsedQuestion
 
-PROMPT_SETS = ("default", "reference")
+PROMPT_SETS = ("default", "reference", "static-first")
 
 
 def check_prompt_set(name: object) -> str:
