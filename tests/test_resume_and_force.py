@@ -14,6 +14,7 @@ from fasteqa.cli.logs import run_log
 from fasteqa.config import FastEQAConfig
 from fasteqa.errors import ConfigError
 from fasteqa.evaluate import EvalOptions, complete_config, plan_evaluation, run_evaluation
+from fasteqa.types import Question
 from test_evaluate import CHEAP, FAKE, make_questions
 
 
@@ -109,3 +110,26 @@ def test_a_field_whose_absence_meant_another_value_is_refused_at_the_new_default
     )
     at_old = {**new, "config": FastEQAConfig().with_overrides({"mapping.lintel_min_solid": 0.2}).to_dict()}
     assert rundir.resume_difference(old, at_old, complete_config)[0] is None
+
+
+def test_a_run_made_before_house_generator_versions_resumes_on_its_benchmark_file():
+    # Questions of a file without ``generator`` keys are of version 1: the run's houses (and its
+    # config.json) are those of version 1 whatever the configuration, as before versions existed.
+    from fasteqa.runner.simulators import with_house_generator
+
+    old_file = [Question("q0", "procedural:3", "Where?", generator=1)]
+    config = with_house_generator(FastEQAConfig(), old_file)
+    assert config.house.generator_version == 1
+    new = {"benchmark": "b", "simulator": "procedural", "config": config.to_dict()}
+    old = json.loads(json.dumps(new))
+    del old["config"]["house"]["generator_version"], old["config"]["house"]["min_clear_width_m"]
+    assert rundir.resume_difference(old, new, complete_config)[0] is None
+    # A run of questions without a version (fasteqa run) made its houses with version 1 too: at
+    # today's default (2) it is refused, with the field named.
+    today = {**new, "config": FastEQAConfig().to_dict()}
+    diff, _ = rundir.resume_difference(old, today, complete_config)
+    assert diff.startswith("config.house.generator_version: not in the saved config.json")
+    unversioned = [Question("q", "procedural:3", "Where?")]
+    assert with_house_generator(FastEQAConfig(), unversioned).house.generator_version == 2
+    with pytest.raises(ConfigError, match="mixes questions of house generator versions"):
+        with_house_generator(FastEQAConfig(), [*old_file, Question("q1", "procedural:4", "?", generator=2)])

@@ -305,6 +305,10 @@ class Question:
     benchmark: str = "procedural"
     floor: str | None = None
     label: str | None = None  # the benchmark's own category label, verbatim ("Counting")
+    generator: int | None = None
+    """Version of the procedural house generator the question was made in (a procedural row's
+    ``generator``, 1 when the row has none); None for other questions, whose houses follow the
+    run's ``house.generator_version``."""
 
     @property
     def is_multiple_choice(self) -> bool:

@@ -80,6 +80,9 @@ def _procedural_question(row: Any, path: Path, line: int) -> Question:
         isinstance(e, int) and not isinstance(e, bool) for e in evidence
     ):
         raise DataFormatError(f"evidence must be a list of object ids, got {evidence!r}", str(path), line)
+    generator = row.get("generator", 1)  # files written before the key existed: version 1
+    if isinstance(generator, bool) or not isinstance(generator, int) or generator < 1:
+        raise DataFormatError(f"generator must be a version number >= 1, got {generator!r}", str(path), line)
     benchmark = str(row.get("benchmark") or DEFAULT_KIND)
     if benchmark not in BENCHMARKS:
         raise DataFormatError(
@@ -100,6 +103,7 @@ def _procedural_question(row: Any, path: Path, line: int) -> Question:
         extra_answers=_str_tuple(row, "extra_answers", path, line),
         benchmark=benchmark,
         label=row.get("label"),
+        generator=generator,
     )
 
 

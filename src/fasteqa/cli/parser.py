@@ -41,7 +41,8 @@ EXAMPLES = {
     "bench generate": """examples:
   fasteqa bench generate --houses 50 --seed 0 --out bench.jsonl
   fasteqa bench generate --houses 2 --seed 100 --per-house 5 --out tiny.jsonl
-  fasteqa bench generate --houses 30 --seed 13000 --min-rooms 8 --per-house 2 --out big.jsonl""",
+  fasteqa bench generate --houses 30 --seed 13000 --min-rooms 8 --per-house 2 --out big.jsonl
+  fasteqa bench generate --houses 50 --seed 0 --generator 1 --out old.jsonl""",
     "bench info": """examples:
   fasteqa bench info bench.jsonl
   fasteqa bench info hm-eqa:questions.csv --json""",
@@ -107,6 +108,15 @@ def _perception_help() -> str:
     return (
         "serve every role this backend can serve with it "
         f"({', '.join(perception_backends())}; the others keep their backend)"
+    )
+
+
+def _generator_help() -> str:
+    from fasteqa.sim.procedural.config import GENERATOR_VERSIONS
+
+    return (
+        f"house generator version, one of {', '.join(map(str, GENERATOR_VERSIONS))} (default: "
+        f"{GENERATOR_VERSIONS[-1]}, the newest); 1 regenerates a file made before rows recorded it"
     )
 
 
@@ -261,6 +271,7 @@ def _add_bench(subs: Any) -> None:
     p.add_argument("--per-house", type=int, default=10, help="questions per house (default: 10)")
     p.add_argument("--min-rooms", type=int, default=1, metavar="N",
                    help="skip the seeds whose house has fewer than N rooms (default: 1, none skipped)")
+    p.add_argument("--generator", type=int, default=None, metavar="VERSION", help=LazyText(_generator_help))
     p.add_argument("--out", required=True, metavar="FILE.jsonl", help="output file")
     _common(p)
     p = _sub(bsubs, "info", "size, categories and scenes of a benchmark", "bench info")

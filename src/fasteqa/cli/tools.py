@@ -78,28 +78,35 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def _bench_generate(args: argparse.Namespace) -> int:
     from fasteqa.bench.procedural.generator import generate_benchmark, house_seeds, write_jsonl
+    from fasteqa.sim.procedural.config import GENERATOR_VERSIONS
 
     if args.houses < 1:
         raise ConfigError(f"--houses must be >= 1, got {args.houses}")
+    version = GENERATOR_VERSIONS[-1] if args.generator is None else args.generator
+    if version not in GENERATOR_VERSIONS:
+        valid = ", ".join(map(str, GENERATOR_VERSIONS))
+        raise ConfigError(f"--generator must be one of {valid}, got {version}")
     check_output_file(Path(args.out))
     seeds = house_seeds(args.seed, args.houses, args.min_rooms)
     which = f"houses {seeds[0]}..{seeds[-1]}"
     if args.min_rooms > 1:
         which += f" with >= {args.min_rooms} rooms ({len(seeds)} of {seeds[-1] - seeds[0] + 1})"
     if args.dry_run:
-        echo(f"would generate up to {args.per_house} questions in each of {which} into {args.out}")
+        echo(f"would generate up to {args.per_house} questions in each of {which} (house generator "
+             f"{version}) into {args.out}")
         return 0
     prog = progress_for(args, len(seeds), "bench generate", unit="houses", show_success=False)
     rows = generate_benchmark(
         seeds,
         per_house=args.per_house,
         rng_seed=args.seed,
+        generator_version=version,
         progress=lambda done, total: prog.advance(f"house {seeds[done - 1]}"),
     )
     prog.close()
     path = write_jsonl(rows, args.out)
     cats = Counter(r["category"] for r in rows)
-    echo(f"{len(rows)} questions from {len(seeds)} {which} -> {path}")
+    echo(f"{len(rows)} questions from {len(seeds)} {which} (house generator {version}) -> {path}")
     echo("categories: " + ", ".join(f"{c} {n}" for c, n in cats.most_common()))
     return 0
 

@@ -137,6 +137,8 @@ def benchmark_identity(spec: str, questions: Iterable[Any] | None = None) -> tup
     h = hashlib.sha256(spec.encode("utf-8"))
     for q in questions or ():
         data = dataclasses.asdict(q) if dataclasses.is_dataclass(q) else q
+        if isinstance(data, dict) and data.get("generator") is None:
+            data.pop("generator", None)  # the identity of the runs made before the field existed
         h.update(json.dumps(data, sort_keys=True, default=str).encode("utf-8"))
     return h.hexdigest(), None
 

@@ -26,7 +26,6 @@ and ``run_report``; the command line passes ``fasteqa.report``'s).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -38,12 +37,12 @@ from fasteqa.config import ABSENT_MEANS, FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
-from fasteqa.runner.checks import check_streak, hf_resources, preflight, with_measured_speed
+from fasteqa.runner.checks import check_streak, hf_resources, preflight
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
 from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, episode_keys, select_questions, trial_seed
 from fasteqa.runner.judging import run_scorer
 from fasteqa.runner.rows import error_row
-from fasteqa.runner.simulators import SimulatorChoice, check_scenes
+from fasteqa.runner.simulators import SimulatorChoice, check_scenes, with_house_generator
 from fasteqa.runner.worker import release_cached, run_episode
 from fasteqa.scrub import register_config
 from fasteqa.types import Question
@@ -227,6 +226,7 @@ def plan_evaluation(
     opts = options or EvalOptions()
     out = Path(out_dir)
     questions, selected = _load_and_select(benchmark, questions, opts)
+    config = with_house_generator(config, questions)
     check_scenes(simulator or SimulatorChoice(), selected)
     wanted = episode_keys(selected, opts.trials)
     conflict, done = None, set()
@@ -266,6 +266,7 @@ def run_evaluation(
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} is a file, not a run directory")
     questions, selected = _load_and_select(benchmark, questions, opts)
+    config = with_house_generator(config, questions)
     if not questions:
         raise ConfigError(f"benchmark {benchmark} holds no questions")
     if not selected:
@@ -306,12 +307,7 @@ def _run_locked(
             f"{len(tasks)} to run"
         )
     if tasks and opts.preflight:
-        checks = preflight(config)
-        for check in checks:
-            prog.message(check.line)
-        measured = with_measured_speed(config, checks)  # derived timeouts (config.json: as configured)
-        if measured is not config:
-            tasks = [dataclasses.replace(t, config=measured) for t in tasks]
+        preflight(config)
     # Open answers are judged here as rows arrive: this process alone writes the judge cache.
     scorer = run_scorer(out, config, opts.components, [t.question for t in tasks]) if tasks else None
     num_gpus, copies = hf_resources(config, opts)

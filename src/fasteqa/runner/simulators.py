@@ -8,7 +8,8 @@ need a data folder and how their scenes are checked all come from the registries
 ``resolve_simulator`` turns the command-line choice into a ``SimulatorChoice`` (checked in the
 parent process, so a wrong choice is one error line instead of one failed episode per question);
 ``check_scenes`` finds every scene before anything runs; the runner puts the agent at a
-question's habitat start in a worker.
+question's habitat start in a worker; ``with_house_generator`` runs procedural questions in the
+houses of the generator version they were made in.
 """
 
 from __future__ import annotations
@@ -184,3 +185,20 @@ def check_scenes(choice: SimulatorChoice, questions: Iterable[Question]) -> None
         return
     scene_ids = [q.scene_id for q in questions if missing_start(q) is None]
     load_target(target)(scene_ids, choice.hm3d_root or "")
+
+
+def with_house_generator(config: Any, questions: Iterable[Question]) -> Any:
+    """``config`` with ``house.generator_version`` at the version the benchmark's procedural
+    questions were made in (their rows' ``generator``; 1 for rows without one), whatever it was:
+    the ground truth of a file holds in its own houses only, and config.json then records the
+    houses the run used. Unchanged for questions without a version (other benchmarks, ``fasteqa
+    run``); ConfigError for a benchmark that mixes versions."""
+    versions = sorted({q.generator for q in questions if q.generator is not None})
+    if len(versions) > 1:
+        raise ConfigError(
+            f"the benchmark mixes questions of house generator versions {versions}: "
+            "evaluate the questions of each version as a benchmark of its own"
+        )
+    if not versions or config.house.generator_version == versions[0]:
+        return config
+    return dataclasses.replace(config, house=dataclasses.replace(config.house, generator_version=versions[0]))

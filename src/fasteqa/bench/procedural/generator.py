@@ -16,9 +16,12 @@ category (``fasteqa.bench.procedural.templates``) and picks ``per_house`` of the
   ascending), so every letter gets ~25 % overall and within each category;
 - the initial pose is a navigable point outside the evidence rooms, at least ``min_start_m``
   (4 m) of ground-truth path away when one of ``n_start_samples`` samples is, else the farthest;
-- ``gt_path_length_m`` follows ``fasteqa.bench.procedural.gt_paths``.
+- ``gt_path_length_m`` follows ``fasteqa.bench.procedural.gt_paths``;
+- ``generator`` is the house generator version (``HouseConfig.generator_version``, the newest by
+  default); version 1 writes no key, so a file made before versions were recorded regenerates
+  byte for byte.
 
-The output is deterministic given (seeds, per_house, rng_seed, open_fraction).
+The output is deterministic given (seeds, per_house, rng_seed, open_fraction, generator_version).
 """
 
 from __future__ import annotations
@@ -40,15 +43,17 @@ from fasteqa.bench.procedural.templates import BUILDERS
 from fasteqa.config import check_range
 from fasteqa.errors import ConfigError, DataFormatError, FastEQAError
 from fasteqa.sim.base import Simulator
+from fasteqa.sim.procedural.config import GENERATOR_VERSIONS
 from fasteqa.types import choice_letter
 
 OPEN_KEY = "(open)"  # counts open questions next to the category counts
 
 
-def _default_factory(seed: int) -> Simulator:
-    from fasteqa.sim.procedural import ProceduralSimulator
+def _default_factory(seed: int, generator_version: int) -> Simulator:
+    from fasteqa.sim.procedural import HouseConfig, ProceduralSimulator
 
-    return ProceduralSimulator(seed, assets="primitive")
+    house = HouseConfig(generator_version=generator_version)
+    return ProceduralSimulator(seed, assets="primitive", house=house)
 
 
 def house_seeds(first: int, houses: int, min_rooms: int = 1, scan_limit: int | None = None) -> list[int]:
@@ -161,22 +166,25 @@ def generate_benchmark(
     open_fraction: float = 0.15,
     min_start_m: float = 4.0,
     n_start_samples: int = 48,
+    generator_version: int = GENERATOR_VERSIONS[-1],
     sim_factory: Callable[[int], Simulator] | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Benchmark rows (docs/formats.md §3) for the houses ``seeds``, ``per_house`` questions each (fewer
-    when a house has fewer valid candidates). ``sim_factory(seed)`` builds the simulator
-    (default: ``ProceduralSimulator(seed, assets="primitive")``); ``progress(done, total)`` is
-    called after every house."""
+    when a house has fewer valid candidates), in the houses of ``generator_version``.
+    ``sim_factory(seed)`` builds the simulator (default: ``ProceduralSimulator(seed,
+    assets="primitive")`` with that version; a factory of its own must build that version's
+    houses); ``progress(done, total)`` is called after every house."""
     seeds = [int(s) for s in seeds]
     if not isinstance(per_house, int) or per_house < 1:
         raise ConfigError(f"per_house must be an integer >= 1, got {per_house!r}")
+    if generator_version not in GENERATOR_VERSIONS:
+        raise ConfigError(f"generator_version must be one of {GENERATOR_VERSIONS}, got {generator_version!r}")
     if len(set(seeds)) != len(seeds):
         raise ConfigError(f"house seeds must be distinct, got {seeds!r}")
     check_range("open_fraction", open_fraction, 0.0, 1.0)
     check_range("min_start_m", min_start_m, 0.0, 1000.0)
-    factory = sim_factory or _default_factory
-    sims = [factory(s) for s in seeds]
+    sims = [sim_factory(s) if sim_factory else _default_factory(s, generator_version) for s in seeds]
     try:
         priors = Priors()
         for sim in sims:
@@ -202,6 +210,9 @@ def generate_benchmark(
             )
             if progress is not None:
                 progress(done, len(seeds))
+        if generator_version != 1:  # version 1 files have no key (absent means 1)
+            for row in rows:
+                row["generator"] = generator_version
         return rows
     finally:
         for sim in sims:
