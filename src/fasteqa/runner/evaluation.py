@@ -26,6 +26,7 @@ and ``run_report``; the command line passes ``fasteqa.report``'s).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -37,7 +38,7 @@ from fasteqa.config import ABSENT_MEANS, FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
-from fasteqa.runner.checks import check_streak, hf_resources, preflight
+from fasteqa.runner.checks import check_streak, hf_resources, preflight, with_measured_speed
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
 from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, episode_keys, select_questions, trial_seed
 from fasteqa.runner.judging import run_scorer
@@ -307,7 +308,12 @@ def _run_locked(
             f"{len(tasks)} to run"
         )
     if tasks and opts.preflight:
-        preflight(config)
+        checks = preflight(config)
+        for check in checks:
+            prog.message(check.line)
+        measured = with_measured_speed(config, checks)  # derived timeouts (config.json: as configured)
+        if measured is not config:
+            tasks = [dataclasses.replace(t, config=measured) for t in tasks]
     # Open answers are judged here as rows arrive: this process alone writes the judge cache.
     scorer = run_scorer(out, config, opts.components, [t.question for t in tasks]) if tasks else None
     num_gpus, copies = hf_resources(config, opts)
