@@ -97,13 +97,15 @@ ABSENT_MEANS: dict[str, Any] = {
     "mapping.lintel_min_solid": 0.2,
     "perception.openai.readable_decisions": False,
     "house.generator_version": 1,
+    "agent.explore_eqa.values": "projection",
 }
 """Config fields whose absence from a saved config (a run started before the field existed) means
 another value than today's default: what the code did then. ``mapping.lintel_min_solid`` was
 0.2, hard-coded, before it became a field with the default 0.1; before
 ``perception.openai.readable_decisions`` an unreadable stop reply meant "continue" and an
 unreadable answer was empty; houses were furnished by generator version 1 before
-``house.generator_version`` existed."""
+``house.generator_version`` existed; the explore-eqa baseline projected p(yes) onto the cells each
+view sees (``agent.explore_eqa.values`` ``projection``) before it had prompt points."""
 
 
 @dataclass(frozen=True)

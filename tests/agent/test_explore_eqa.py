@@ -7,8 +7,8 @@ import pytest
 from agent_helpers import question_about
 
 from fasteqa.agent import build_agent, build_policy
-from fasteqa.agent.explore_eqa import ExploreEQAPolicy, frontier_log_weights, sample_order
-from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.explore_eqa import ExploreEQAPolicy, frontier_log_weights, sample_order
+from fasteqa.agent.peers.explore_eqa_config import ExploreEQAConfig
 from fasteqa.agent.registry import get_preset
 from fasteqa.errors import ConfigError
 from fasteqa.perception.factory import build_perception

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.explore_eqa_config import ExploreEQAConfig
 from fasteqa.config import ConfigError, check_bool, check_choice, check_positive, check_range
 
 BUDGET_AREAS = ("bbox", "navigable")

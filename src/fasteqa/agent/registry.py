@@ -96,7 +96,7 @@ register_policy("random", "fasteqa.agent.policy:build_random", "random reachable
 register_policy("blind", "fasteqa.agent.policy:build_blind", "answers without exploring (baseline)")
 register_policy(
     "explore-eqa",
-    "fasteqa.agent.explore_eqa:build_explore_eqa",
+    "fasteqa.agent.peers.explore_eqa:build_explore_eqa",
     "Explore-EQA: frontiers sampled by a semantic value map, confidence stopping (baseline)",
 )
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from fasteqa.agent.exploration import Action, FrontierStrategy, leads_somewhere, reachable_unexplored
-from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.explore_eqa_config import ExploreEQAConfig
 from fasteqa.mapping import Frontier, Mapper
 from fasteqa.mapping.value_map import ValueMap
 from fasteqa.records import ActionKind, StepType
@@ -127,6 +127,9 @@ class ValueWeightedFrontiers(FrontierStrategy):
         self.use_value = value_terms
         self.committed: tuple[float, float] | None = None
         self.last_weights: list[tuple[Frontier, float]] = []
+        self.value_scale = 1.0
+        """The value map's values times this are what the frontier weights read (prompt points
+        store LSV·GSV divided by its largest value, to keep the map in [0, 1])."""
 
     def reset(self, rng: np.random.Generator) -> None:
         self.rng, self.committed, self.use_value = rng, None, self.value_terms
@@ -154,7 +157,7 @@ class ValueWeightedFrontiers(FrontierStrategy):
                 yield from self._uncovered(mapper)
             return
         self.values.align(maps.origin, maps.explored.shape, maps.voxel_size_m)
-        value = self.values.smoothed(self.config.value_smoothing_m)
+        value = self.values.smoothed(self.config.value_smoothing_m) * self.value_scale
         cells = [mapper.to_cell(f.center_xy) for f in frontiers]
         log_w = frontier_log_weights(
             maps.explored,

@@ -1,8 +1,13 @@
 """Explore-EQA as a baseline policy (Ren et al. 2024, "Explore until Confident").
 
-Frontier-based exploration in which each frontier is weighted by a semantic value map: every
-view's p("yes") (the ``question_relevance`` role) is projected onto the map cells the view sees
-and accumulated over the episode (``mapping.value_map``). A frontier's weight multiplies
+Frontier-based exploration in which each frontier is weighted by a semantic value map. What fills
+the map is ``agent.explore_eqa.values``: ``prompt_points`` (Explore-EQA's own: lettered points
+toward the reachable frontiers are drawn on each view, the ``chooser`` role picks one (LSV) and a
+"worth exploring" p(yes) scales them (GSV), written on 1 m discs where the points lie;
+``prompt_points.py``) or ``projection`` (each view's p("yes") from ``question_relevance``
+projected onto the map cells the view sees; what this baseline did before it had prompt points).
+Either way the values accumulate as a running mean per cell (``mapping.value_map``). A frontier's
+weight multiplies
 exp(term / temperature) factors for the unexplored and free space ahead of it, the smoothed value
 at it and ahead of it, and its distance; the next frontier is sampled with probability
 proportional to its weight (seeded per episode) and kept until reached. The agent asks the stop
@@ -10,6 +15,12 @@ decider every step and stops when its confidence reaches ``stop_confidence``.
 
 What happens when no frontier is left (look around, unseen space, second looks) is the same as
 for fast-eqa and fbe: ``FastEQAPolicy`` with this strategy and no local relevance step.
+
+One step is one waypoint (at most ``agent.max_step_m``, 3 m, along the planned path) or a turn, and
+one view integrated. Model calls per step with prompt points: the loop's three per-view roles (room
+classifier, target and question relevance: the shared memory's scores), the stop decider, and on a
+view with at least two prompt points one chooser call (LSV) and one more question-relevance call
+(GSV).
 """
 
 from __future__ import annotations
@@ -20,7 +31,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from fasteqa.agent.exploration import Action, StepContext
-from fasteqa.agent.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.prompt_points import PromptPointValues, ScoredPoints
 from fasteqa.agent.policy import BasePolicy, FastEQAPolicy
 from fasteqa.agent.weighted_frontiers import (  # noqa: F401 - re-exported
     ValueWeightedFrontiers,
@@ -30,6 +42,7 @@ from fasteqa.agent.weighted_frontiers import (  # noqa: F401 - re-exported
     sample_order,
 )
 from fasteqa.mapping.value_map import ValueMap, view_cells
+from fasteqa.perception.shared.prompt_sets import PromptSet
 from fasteqa.records import ActionKind
 from fasteqa.types import EpisodeTask
 
@@ -49,16 +62,28 @@ class ExploreEQAPolicy(BasePolicy):
     name: str = "explore-eqa"
     explores: bool = True
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
+    points: PromptPointValues | None = None
+    """The prompt points (``values`` = ``prompt_points``); None: p(yes) projection."""
+    last_points: ScoredPoints | None = None
+    """The prompt points of the last view that had enough of them (reports, tests)."""
+    question: str = ""
+    targets: tuple[str, ...] = ()
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
         self.values.reset()
+        self.question, self.targets, self.last_points = task.question, (), None
         # The strategy gets the per-episode stream (the same seed and question give the same
         # draws in any order) from the base policy's reset.
         self.base.reset(task, seed)
         self.rng = self.strategy.rng
 
     def observe(self, ctx: StepContext) -> None:
-        """Project the view's p("yes") onto the cells it sees."""
+        """Score the view's prompt points, or project its p("yes") onto the cells it sees."""
+        if self.points is not None:
+            self.targets = tuple(t.text for t in ctx.parsed.targets)
+            scored = self.points.score(ctx, self.question, self.targets)
+            self.last_points = scored if scored is not None else self.last_points
+            return
         if ctx.question_relevance is None:
             return
         maps = ctx.mapper.maps
@@ -102,4 +127,11 @@ def build_explore_eqa(config: FastEQAConfig, perception: Perception) -> ExploreE
     values = ValueMap(cfg.value_update)
     strategy = ValueWeightedFrontiers(values, cfg)
     base = FastEQAPolicy(strategy, None, a, name="explore-eqa")
-    return ExploreEQAPolicy(base, strategy, values, cfg)
+    points = None
+    if cfg.values == "prompt_points":
+        prompts = PromptSet(config.perception.prompt_set)
+        points = PromptPointValues(
+            values, cfg.prompt_points, perception.require("chooser"), perception.question_relevance, prompts
+        )
+        strategy.value_scale = points.scale  # the map holds LSV·GSV / its largest value
+    return ExploreEQAPolicy(base, strategy, values, cfg, points=points)

@@ -3,15 +3,62 @@
 Defaults follow Explore-EQA's released configuration (Ren et al. 2024, "Explore until Confident"):
 the frontier weight is exp(unexplored / 0.2) · exp(unoccupied / 2) · exp(value / 0.5) ·
 exp(value ahead / 0.5) · exp(-distance / 10 m), the value map is smoothed with σ = 5 cells
-(0.5 m), and the first 2 steps ignore the value map.
+(0.5 m), and the first 2 steps ignore the value map. Prompt points: up to 3 lettered points on the
+view (at least 2), the chooser's letter probabilities · n / 3 (LSV) times exp(p_yes / 0.5) / 3
+(GSV), written on 1 m discs.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from fasteqa.config import ConfigError, check_choice, check_positive, check_range
+from fasteqa.config import ConfigError, check_choice, check_count, check_positive, check_range
 from fasteqa.mapping.value_map import VALUE_UPDATES
+
+VALUE_SOURCES = ("prompt_points", "projection")
+"""The values of ``ExploreEQAConfig.values``."""
+
+
+@dataclass(frozen=True)
+class PromptPointsConfig:
+    """Explore-EQA's prompt points (``agent.peers.prompt_points``): lettered points on the current
+    view toward the reachable frontiers, scored by the chooser (LSV) and a "worth exploring"
+    p(yes) (GSV), written into the value map on discs."""
+
+    max_points: int = 3
+    """Most points drawn on one view (Explore-EQA: 3); LSV = p(letter) · n / max_points."""
+    min_points: int = 2
+    """Views with fewer points are not scored (no LSV, no GSV, nothing written)."""
+    max_distance_m: float = 3.0
+    """A point lies on the planned path toward its frontier, at most this far along it (one step)."""
+    min_distance_m: float = 0.5
+    """Points nearer the agent than this (a frontier at its feet) are left out."""
+    min_separation_m: float = 1.0
+    """Points closer than this to one already kept are left out (Explore-EQA's 1 m clusters)."""
+    disc_radius_m: float = 1.0
+    """Each point's value is written on the map cells within this radius of it."""
+    circle_radius_px: int = 18
+    """Radius of the drawn disc (Explore-EQA: 18 px); points nearer the border are left out."""
+    occlusion_tolerance_m: float = 0.3
+    """A point whose pixel shows something this much nearer than the point is hidden: left out."""
+    gsv_temperature: float = 0.5
+    """GSV = exp(p_yes / this) / ``gsv_factor`` (Explore-EQA's gsv_T)."""
+    gsv_factor: float = 3.0
+    """See ``gsv_temperature`` (Explore-EQA's gsv_F)."""
+
+    def __post_init__(self) -> None:
+        p = "prompt_points"
+        check_count(f"{p}.max_points", self.max_points)
+        check_count(f"{p}.min_points", self.min_points)
+        if self.min_points > self.max_points:
+            raise ConfigError(f"{p}.min_points must be <= max_points, got {self.min_points} > {self.max_points}")
+        if self.max_points > 8:
+            raise ConfigError(f"{p}.max_points must be <= 8 (letters A-H), got {self.max_points}")
+        check_count(f"{p}.circle_radius_px", self.circle_radius_px, 3)
+        for name in ("max_distance_m", "min_separation_m", "disc_radius_m", "gsv_temperature", "gsv_factor"):
+            check_positive(f"{p}.{name}", getattr(self, name))
+        check_range(f"{p}.min_distance_m", self.min_distance_m, 0.0, self.max_distance_m)
+        check_range(f"{p}.occlusion_tolerance_m", self.occlusion_tolerance_m, 0.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -53,6 +100,13 @@ class ExploreEQAConfig:
     stop_every_step: bool = True
     """Ask the stop decider at every exploration step, as Explore-EQA checks its confidence at
     every step (False: only when the memory gains a well-scored view, as fast-eqa)."""
+    values: str = "prompt_points"
+    """What fills the value map: ``prompt_points`` (Explore-EQA's: lettered points toward the
+    frontiers, LSV x GSV on discs; needs the ``chooser`` role) or ``projection`` (each view's
+    p(yes) on every cell it sees; the only mode before prompt points existed, so a saved config
+    without this field means it)."""
+    prompt_points: PromptPointsConfig = field(default_factory=PromptPointsConfig)
+    """The prompt points (``values`` = ``prompt_points``)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -78,3 +132,4 @@ class ExploreEQAConfig:
                 f"agent.explore_eqa.value_free_steps must be an integer >= 0, got {self.value_free_steps!r}"
             )
         check_range("agent.explore_eqa.stop_confidence", self.stop_confidence, 0.0, 1.0)
+        check_choice("agent.explore_eqa.values", self.values, VALUE_SOURCES)
