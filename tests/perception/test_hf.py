@@ -394,4 +394,47 @@ def test_backend_passes_the_conformance_checker(models, encoder):
         "question_relevance",
         "room_heatmap",
         "reasoner",
+        "chooser",
     )
+
+
+# ----------------------------------------------------------------------------- chooser
+
+
+def test_chooser_reads_the_label_probabilities_after_the_reply_start(models, tmp_path):
+    from fasteqa.perception.base import Chooser, ChoiceOption
+    from fasteqa.perception.hf.chooser import REPLY_START
+    from fasteqa.perception.shared import choices as C
+
+    b = make(models, cache=ResponseCache(tmp_path / "c"))
+    chooser = b.for_role("chooser")
+    assert isinstance(chooser, Chooser) and b.for_role("reasoner") is b
+    options = [ChoiceOption(ch, f"view {ch}", view=obs(k)) for k, ch in enumerate("ABC")]
+    got = chooser.choose("Where is the sofa ?", options, [obs(9)])
+    assert len(got.probabilities) == 3 and sum(got.probabilities) == pytest.approx(1.0)
+    assert got.index == int(np.argmax(got.probabilities)) and got.ranking[0] == got.index
+    assert sorted(got.ranking) == [0, 1, 2]
+    # The same as the model's own next-token probabilities over the three letters.
+    body = b.prompts.render(
+        "choose", prompt="Where is the sofa ?", views=C.views_text(options, [obs(9)]),
+        options=C.options_text(options, 1), labels="A, B, C", answer_field="",
+    )  # fmt: skip
+    text = "USER: " + "<image>\n" * 4 + body + "\nASSISTANT:" + REPLY_START
+    rgbs = [obs(9).rgb] + [o.view.rgb for o in options]
+    manual = _manual_next_token(models, text, rgbs, [WORDS.index(ch) for ch in "ABC"])
+    assert got.probabilities == pytest.approx(tuple(manual / manual.sum()), rel=1e-4)
+    again = make(models, cache=ResponseCache(tmp_path / "c")).for_role("chooser")
+    assert again.choose("Where is the sofa ?", options, [obs(9)]) == got
+    assert again.usage.snapshot()["chooser"]["cached"] == 1
+
+
+def test_chooser_answers_and_a_text_choice_goes_to_the_llm(models):
+    from fasteqa.perception.base import ChoiceOption
+
+    b = make(models)
+    chooser = b.for_role("chooser")
+    got = chooser.choose("Which helps to find the sofa ?", [ChoiceOption("A", "sofa"), ChoiceOption("B", "stove")],
+                         want_answer=True)  # fmt: skip
+    assert got.index in (0, 1) and isinstance(got.answer, str)
+    assert ("llm", models["llm"]) in b._models and ("vlm", models["llava"]) not in b._models
+    assert b.usage.snapshot()["chooser"]["calls"] == 2  # the scoring and the answer

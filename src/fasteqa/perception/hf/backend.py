@@ -23,7 +23,9 @@ Roles and how each score is made comparable with a probability:
 - captioner (``caption_model``, default ``vlm_model``: an image-text-to-text model): the greedy
   reply to the packaged ``caption`` prompt, whitespace collapsed.
 - parser (``llm_model``, a causal LM): JSON reply, repaired, re-asked once, then the lexical
-  parser (``ParsedQuestion.source == "fallback"``).
+  parser (``ParsedQuestion.source == "fallback"``);
+- chooser (``vlm_model``; ``llm_model`` for a choice without images): the label probabilities
+  from the next-token logits after the reply's opening ``{"label": "`` (``chooser.HFChooser``).
 
 Generated texts and p("yes") values go through the response cache when one is given.
 """
@@ -180,6 +182,16 @@ class HFBackend:
     def __repr__(self) -> str:
         c = self.config
         return f"HFBackend(clip={c.clip_model!r}, vlm={c.vlm_model!r}, llm={c.llm_model!r})"
+
+    def for_role(self, role: str) -> object:
+        """The chooser is ``chooser.HFChooser`` over this backend; every other role is served here."""
+        if role != "chooser":
+            return self
+        if "_chooser" not in self.__dict__:
+            from fasteqa.perception.hf.chooser import HFChooser
+
+            self._chooser = HFChooser(self)
+        return self._chooser
 
     # ------------------------------------------------------------------ lazy models
 

@@ -270,6 +270,7 @@ ROLE_MODEL_FIELDS = {
     "question_relevance": ("vlm_model",),
     "room_heatmap": ("heatmap_model", "clip_model"),
     "reasoner": ("vlm_model",),
+    "chooser": ("vlm_model", "llm_model"),
 }
 
 
