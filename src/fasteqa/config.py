@@ -142,6 +142,18 @@ class FastEQAConfig:
         check_range("trial_start_jitter_m", self.trial_start_jitter_m, 0.0, 5.0)
         check_range("trial_start_jitter_deg", self.trial_start_jitter_deg, 0.0, 180.0)
 
+    @property
+    def oracle_roles(self) -> tuple[str, ...]:
+        """The roles a run of this config serves from the simulator's ground truth
+        (``perception.oracle_roles``), less the per-view roles when its policy senses no view
+        (blind: they are never called)."""
+        from fasteqa.perception.base import SENSING_ROLES
+
+        roles = self.perception.oracle_roles
+        if getattr(family("policy").get(self.policy), "senses_views", True):
+            return roles
+        return tuple(r for r in roles if r not in SENSING_ROLES)
+
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able nested dict (the resolved config saved with every run)."""
         return dataclasses.asdict(self)

@@ -201,3 +201,18 @@ def test_every_view_is_captioned_once_by_a_vision_captioner(server, bench, tmp_p
         assert memory_prompts and all("A kitchen with a white stove." in t for t in memory_prompts)
     finally:
         captioner.close()
+
+
+def test_blind_on_the_same_endpoint_lists_no_oracle_role(server, bench, tmp_path, capsys):
+    """The blind control never senses a view: the captioner it never calls is no oracle role."""
+    assert resolve(*text_only("http://x/v1")).oracle_roles == ("captioner",)
+    assert resolve("--policy", "blind", *text_only("http://x/v1")).oracle_roles == ()
+    assert resolve("--preset", "blind", "--perception", "semantic").oracle_roles == ("parser", "reasoner", "judge")
+    out = tmp_path / "blind"
+    argv = ["eval", "--benchmark", str(bench), "--out", str(out), "--quiet", "--policy", "blind"]
+    assert main([*argv, *CHEAP, *text_only(server.url)]) == 0
+    assert "ORACLE RUN" not in capsys.readouterr().out
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+    assert all(r["oracle_roles"] == [] and r["error"] is None and r["prediction"] for r in rows)
+    assert json.loads((out / "summary.json").read_text())["oracle_roles"] == []
+    assert json.loads((out / "config.json").read_text())["oracle_roles"] == []

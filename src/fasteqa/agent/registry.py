@@ -26,6 +26,9 @@ class PolicySpec:
     target: str
     """``"module:function"`` of the builder ``(FastEQAConfig, Perception) -> Policy``."""
     help: str = ""
+    senses_views: bool = True
+    """Whether the loop senses views for it (the per-view roles, ``perception.base.SENSING_ROLES``);
+    False (blind): a run of it calls none of them, and lists none among its oracle roles."""
 
 
 @dataclass(frozen=True)
@@ -42,8 +45,10 @@ POLICIES: Registry[PolicySpec] = Registry("policy")
 PRESETS: Registry[PresetSpec] = Registry("preset")
 
 
-def register_policy(name: str, target: str, help: str = "", replace: bool = False) -> PolicySpec:
-    return POLICIES.register(PolicySpec(name, target, help), replace=replace)
+def register_policy(
+    name: str, target: str, help: str = "", replace: bool = False, senses_views: bool = True
+) -> PolicySpec:
+    return POLICIES.register(PolicySpec(name, target, help, senses_views), replace=replace)
 
 
 def register_preset(name: str, help: str = "", replace: bool = False, **overrides: Any) -> PresetSpec:
@@ -93,7 +98,9 @@ def check_policy(policy: object) -> None:
 register_policy("fast-eqa", "fasteqa.agent.policy:build_fast_eqa", "doorway frontiers + local room relevance")
 register_policy("fbe", "fasteqa.agent.policy:build_fbe", "plain frontier-based exploration (baseline)")
 register_policy("random", "fasteqa.agent.policy:build_random", "random reachable waypoints (baseline)")
-register_policy("blind", "fasteqa.agent.policy:build_blind", "answers without exploring (baseline)")
+register_policy(
+    "blind", "fasteqa.agent.policy:build_blind", "answers without exploring (baseline)", senses_views=False
+)
 register_policy(
     "explore-eqa",
     "fasteqa.agent.peers.explore_eqa:build_explore_eqa",

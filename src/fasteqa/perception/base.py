@@ -43,6 +43,10 @@ maps). A config that does not name a backend for one (None) serves it with the b
 it follows (``FOLLOWS``) where that backend can; ``--perception NAME`` leaves them following. A
 run lists one among its oracle roles only when it calls it (``PerceptionConfig.oracle_roles_for``)."""
 
+SENSING_ROLES = ("captioner", "room_classifier", "target_relevance", "question_relevance", "room_heatmap")
+"""The roles the agent calls on the views it senses: a policy that senses no view (blind) calls
+none of them, so a run of it lists none among its oracle roles (``FastEQAConfig.oracle_roles``)."""
+
 FOLLOWS = {"chooser": "reasoner", "detector": "room_classifier"}
 """The role whose backend serves an on-demand role left unassigned: the chooser is the reasoner's
 model (it picks among images and text and may answer), the detector the per-view perception's."""

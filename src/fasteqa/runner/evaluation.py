@@ -171,7 +171,7 @@ def run_config(
         "fasteqa_version": __version__,
         "git_sha": rundir.git_sha(),
         "prompt_hashes": hashes,
-        "oracle_roles": list(config.perception.oracle_roles),
+        "oracle_roles": list(config.oracle_roles),
         "created_utc": rundir.utc_now(),
     }
 

@@ -57,7 +57,7 @@ def _base_row(task: EpisodeJob) -> dict[str, Any]:
         "episode_dir": None
         if task.episode_dir is None
         else f"{EPISODES_DIR}/{episode_dir_name(q.question_id, task.trial)}",
-        "oracle_roles": list(task.config.perception.oracle_roles),
+        "oracle_roles": list(task.config.oracle_roles),
     }
 
 
