@@ -280,3 +280,20 @@ def test_learned_settings_refuse_bad_counts():
     for bad in ({"threads": 0}, {"threads": True}, {"min_object_views": 0}, {"min_object_views": 1.5}):
         with pytest.raises(ConfigError, match="must be an int >= 1"):
             LearnedConfig(**bad)
+
+
+def test_training_renders_the_houses_of_generator_version_1():
+    # The shipped model was trained on houses of generator version 1: retraining renders those
+    # whatever the default generator, and the model card's recipe is written as before.
+    from fasteqa.perception.learned.recipe import RECIPES
+    from fasteqa.runner.perception_views import render_house
+
+    assert {r.house_generator for r in RECIPES.values()} == {1}
+    assert "house_generator" not in RECIPES["default"].to_json()
+    seed = 8  # a house that version 2 furnishes differently
+    default, v1, v2 = (
+        render_house(seed, 2, (80, 60), **kw)
+        for kw in ({}, {"generator_version": 1}, {"generator_version": 2})
+    )
+    assert np.array_equal(default.rgb, v1.rgb) and np.array_equal(default.instance, v1.instance)
+    assert not np.array_equal(default.instance, v2.instance)

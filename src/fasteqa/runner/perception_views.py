@@ -4,7 +4,8 @@ procedural houses: the agent's camera at random navigable poses and headings, fu
 This is the one place where the simulator's label images become the network's labels, so it lives
 with the runner (which may join simulator and perception); the network never sees the simulator.
 Houses are rendered in worker processes (each creates its own EGL context), one house a task;
-the same seeds give the same views.
+the same seeds give the same views. The houses are those of house generator version 1 unless
+asked otherwise: the shipped model was trained and measured on them.
 """
 
 from __future__ import annotations
@@ -62,13 +63,23 @@ def label_tables(metadata: SceneMetadata) -> dict[str, np.ndarray]:
 
 
 def render_house(
-    seed: int, n_views: int, size: tuple[int, int], view_seed: int = 0, camera: CameraConfig | None = None
+    seed: int,
+    n_views: int,
+    size: tuple[int, int],
+    view_seed: int = 0,
+    camera: CameraConfig | None = None,
+    generator_version: int = 1,
 ) -> LabelledViews | None:
     """``n_views`` labelled views of house ``seed`` (None when the seed makes no valid house)."""
-    from fasteqa.sim.procedural import ProceduralSimulator
+    from fasteqa.sim.procedural import HouseConfig, ProceduralSimulator
 
     try:
-        sim = ProceduralSimulator(seed, assets="furnished", camera=camera or CameraConfig())
+        sim = ProceduralSimulator(
+            seed,
+            assets="furnished",
+            camera=camera or CameraConfig(),
+            house=HouseConfig(generator_version=generator_version),
+        )
     except SceneError:
         return None
     w, h = size
@@ -111,11 +122,12 @@ def render_views(
     view_seed: int = 0,
     workers: int = 1,
     on_house: Callable[[int, int], None] | None = None,
+    generator_version: int = 1,
 ) -> LabelledViews:
     """Render every house of ``seeds`` (skipping seeds that make no valid house) and concatenate,
     in seed order whatever the number of workers. ``on_house(seed, n_views)`` after each house."""
     n = len(seeds)
-    args = ([views_per_house] * n, [size] * n, [view_seed] * n)
+    args = ([views_per_house] * n, [size] * n, [view_seed] * n, [None] * n, [generator_version] * n)
     found: list[LabelledViews] = []
     with ExitStack() as stack:
         if workers <= 1:
@@ -141,10 +153,11 @@ def cached_views(
     view_seed: int,
     workers: int,
     log: Callable[[str], None],
+    generator_version: int = 1,
 ) -> LabelledViews:
     """The views of ``seeds``, rendered once and kept at ``path`` with a ``.json`` note of what
     was asked for (a resumed training run and a second evaluation reuse them; other houses,
-    sizes or view counts render again)."""
+    sizes, view counts or generator versions render again)."""
     import json
     from pathlib import Path
 
@@ -152,6 +165,8 @@ def cached_views(
     note = path.with_suffix(".json")
     asked = {"seeds": [int(s) for s in seeds], "views_per_house": int(views_per_house),
              "size": list(size), "view_seed": int(view_seed)}  # fmt: skip
+    if generator_version != 1:  # notes written before versions existed are of version 1
+        asked["generator"] = int(generator_version)
     if path.exists() and note.exists() and json.loads(note.read_text()) == asked:
         views = LabelledViews.load(path)
         log(f"using {len(views)} rendered views from {path}")
@@ -162,7 +177,7 @@ def cached_views(
         done[0] += 1
         log(f"rendered house {seed} ({done[0]}/{len(seeds)}){'' if n else ': no valid house, skipped'}")
 
-    views = render_views(seeds, views_per_house, size, view_seed, workers, on_house)
+    views = render_views(seeds, views_per_house, size, view_seed, workers, on_house, generator_version)
     views.save(path)
     note.write_text(json.dumps(asked) + "\n")
     return views
@@ -181,9 +196,9 @@ def train_perception(
     train_seeds = list(range(recipe.train_seed, recipe.train_seed + recipe.train_houses))
     val_seeds = list(range(recipe.val_seed, recipe.val_seed + recipe.val_houses))
     tv = cached_views(out / "train_views.npz", train_seeds, recipe.views_per_house, recipe.input_size,
-                      recipe.view_seed, recipe.render_workers, log)  # fmt: skip
+                      recipe.view_seed, recipe.render_workers, log, recipe.house_generator)  # fmt: skip
     vv = cached_views(out / "val_views.npz", val_seeds, recipe.views_per_house, recipe.input_size,
-                      recipe.view_seed, recipe.render_workers, log)  # fmt: skip
+                      recipe.view_seed, recipe.render_workers, log, recipe.house_generator)  # fmt: skip
     log(f"training on {len(tv)} views of {len(set(tv.house.tolist()))} houses, "
         f"validating on {len(vv)} views of {len(set(vv.house.tolist()))} houses")  # fmt: skip
     return train(recipe, tv, vv, out, log=log, status=status)
@@ -198,10 +213,12 @@ def evaluate_perception(
     log: Callable[[str], None],
     sheet=None,
     threads: int = 1,
+    generator_version: int = 1,
 ) -> dict:
-    """Metrics of a learned model on the views of held-out houses ``seeds`` (see
-    ``perception.learned.metrics``), plus ``ms_per_view``: the median time of one view through the
-    network (batch 1, ``threads`` threads), preprocessing from the agent's frame size excluded."""
+    """Metrics of a learned model on the views of held-out houses ``seeds`` of house generator
+    ``generator_version`` (see ``perception.learned.metrics``), plus ``ms_per_view``: the median
+    time of one view through the network (batch 1, ``threads`` threads), preprocessing from the
+    agent's frame size excluded."""
     import time
 
     from fasteqa.perception.learned.inference import LearnedModel
@@ -210,7 +227,7 @@ def evaluate_perception(
 
     model = LearnedModel(model_path, threads=threads)
     views = render_views(seeds, views_per_house, model.size, view_seed, workers,
-                         lambda s, n: log(f"rendered house {s}"))  # fmt: skip
+                         lambda s, n: log(f"rendered house {s}"), generator_version)  # fmt: skip
     predictions = model.predict_views(views)
     times = []
     x = views.inputs(slice(0, 64))

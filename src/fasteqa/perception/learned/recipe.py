@@ -48,6 +48,9 @@ class Recipe:
     seed: int = 0
     threads: int = 2
     render_workers: int = 2
+    house_generator: int = 1
+    """Version of the house generator of the training and validation houses
+    (``HouseConfig.generator_version``): 1, the houses the shipped model was trained on."""
 
     def with_houses(self, houses: int | None, seed: int | None) -> Recipe:
         """The recipe with other training houses; validation houses stay disjoint from them."""
@@ -66,6 +69,8 @@ class Recipe:
         d = dataclasses.asdict(self)
         d["input_size"] = list(self.input_size)
         d["loss_weights"] = dict(self.loss_weights)
+        if d["house_generator"] == 1:  # the model cards written before the field existed
+            del d["house_generator"]
         return d
 
 

@@ -118,7 +118,8 @@ class RoomFurnisher:
             # The gap through the wall, open to the grid border outside.
             mark_box(free, self.g_origin, res, d.center, (hw, m) if side in (0, 2) else (m, hw), 0)
             self.probes.append(_cell(self.g_origin, res, (cx + nx * reach, cy + ny * reach)))
-            self.clear_probes.append(_cell(self.g_origin, res, (cx + nx * clear_reach, cy + ny * clear_reach)))
+            deep = (cx + nx * clear_reach, cy + ny * clear_reach)
+            self.clear_probes.append(_cell(self.g_origin, res, deep))
             w = hw + 0.15
             if side in (0, 2):
                 self.keep_clear.append((cx - w, min(cy, cy + ny * dlen), cx + w, max(cy, cy + ny * dlen)))
