@@ -146,11 +146,13 @@ class FastEQAConfig:
     def oracle_roles(self) -> tuple[str, ...]:
         """The roles a run of this config serves from the simulator's ground truth
         (``perception.oracle_roles``), less the per-view roles when its policy senses no view
-        (blind: they are never called)."""
+        (blind: they are never called), plus the on-demand roles its policy calls (``calls``:
+        chooser, detector) where an oracle serves them."""
         from fasteqa.perception.base import SENSING_ROLES
 
-        roles = self.perception.oracle_roles
-        if getattr(family("policy").get(self.policy), "senses_views", True):
+        spec = family("policy").get(self.policy)
+        roles = self.perception.oracle_roles_for(getattr(spec, "calls", ()))
+        if getattr(spec, "senses_views", True):
             return roles
         return tuple(r for r in roles if r not in SENSING_ROLES)
 

@@ -29,6 +29,9 @@ class PolicySpec:
     senses_views: bool = True
     """Whether the loop senses views for it (the per-view roles, ``perception.base.SENSING_ROLES``);
     False (blind): a run of it calls none of them, and lists none among its oracle roles."""
+    calls: tuple[str, ...] = ()
+    """The on-demand perception roles it calls (``perception.base.ON_DEMAND_ROLES``: chooser,
+    detector): a run lists them among its oracle roles when an oracle serves them, and only then."""
 
 
 @dataclass(frozen=True)
@@ -46,9 +49,21 @@ PRESETS: Registry[PresetSpec] = Registry("preset")
 
 
 def register_policy(
-    name: str, target: str, help: str = "", replace: bool = False, senses_views: bool = True
+    name: str,
+    target: str,
+    help: str = "",
+    replace: bool = False,
+    senses_views: bool = True,
+    calls: tuple[str, ...] = (),
 ) -> PolicySpec:
-    return POLICIES.register(PolicySpec(name, target, help, senses_views), replace=replace)
+    from fasteqa.perception.base import ON_DEMAND_ROLES
+
+    unknown = [r for r in calls if r not in ON_DEMAND_ROLES]
+    if unknown or isinstance(calls, str):
+        raise ConfigError(
+            f"policy {name!r}: calls must name on-demand roles ({', '.join(ON_DEMAND_ROLES)}), got {calls!r}"
+        )
+    return POLICIES.register(PolicySpec(name, target, help, senses_views, tuple(calls)), replace=replace)
 
 
 def register_preset(name: str, help: str = "", replace: bool = False, **overrides: Any) -> PresetSpec:
