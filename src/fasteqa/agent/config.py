@@ -153,6 +153,19 @@ class AgentConfig:
     (``stop_query`` "memory")."""
     min_steps_before_stop: int = 1
     """Never stop before this many exploration steps."""
+    stop_skip_unchanged: bool = False
+    """Ask the stop decider only when the memory changed since it was last asked. Today (False)
+    it is asked whenever the trigger says so (``stop_query``), e.g. on every turn of an in-room
+    look-around, even when no view entered the memory: the prompt then differs from the last one
+    only by the current view. True skips those checks (the memory's kept views, their steps and
+    scores, are what must have changed)."""
+    stop_guard_min_score: float | None = None
+    """Early-stop guard against a weak stop decider: a "stop" is accepted only when every target
+    has a memory view whose memory score (the perception's own relevance, never ground truth)
+    reaches this, or when ``stop_guard_budget_fraction`` of the budget is spent; else the agent
+    explores on. None: every "stop" is accepted (ours and the reference so far)."""
+    stop_guard_budget_fraction: float = 0.8
+    """The share of the step budget after which the guard accepts any "stop"."""
     obstruction_depth_m: float = 0.35
     """A view whose central median depth is below this (or blank) triggers a turn."""
     slide_on_collision: bool = True
@@ -232,3 +245,7 @@ class AgentConfig:
                 f"agent.explored_second_looks must be an integer >= 0, got {self.explored_second_looks!r}"
             )
         check_range("agent.obstruction_depth_m", self.obstruction_depth_m, 0.0, 10.0)
+        check_bool("agent.stop_skip_unchanged", self.stop_skip_unchanged)
+        if self.stop_guard_min_score is not None:
+            check_range("agent.stop_guard_min_score", self.stop_guard_min_score, 0.0, 1.0)
+        check_range("agent.stop_guard_budget_fraction", self.stop_guard_budget_fraction, 0.0, 1.0)

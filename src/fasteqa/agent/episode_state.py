@@ -18,7 +18,7 @@ from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.memory import BoundedMemory, MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
-from fasteqa.agent.stopping import StopTrigger, stop_trigger
+from fasteqa.agent.stopping import StopTrigger, guard_accepts, stop_trigger
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
 from fasteqa.perception.shared.concurrent import sense_view
@@ -94,6 +94,7 @@ class Episode:
         self.stopped, self.stop_reason = False, "budget"
         self._pending: StepRecord | None = None
         self._memory_changed = False
+        self._checked_memory: tuple | None = None  # the memory when the stop decider was last asked
         self._blocks: Counter = Counter()  # blocked moves per goal
         self._blocked_at: dict[tuple[float, float], tuple[float, float]] = {}  # where the last one stopped
 
@@ -153,6 +154,10 @@ class Episode:
         ask = self.stop.asks(action, self._relevant_in_view(), self._memory_changed, self.memory.best_score())
         if not ask or self.steps < self.config.min_steps_before_stop:
             return False
+        memory_now = self.memory.summary()
+        if self.config.stop_skip_unchanged and memory_now == self._checked_memory:
+            return False  # asked already about these very views
+        self._checked_memory = memory_now
         with self.timer("reasoning"):
             decision = self.perception.reasoner.should_stop(
                 self.task, self.parsed, self.memory.views(), self.obs
@@ -161,6 +166,8 @@ class Episode:
         stop = decision.stop
         if action.stop_confidence is not None and decision.confidence is not None:
             stop = decision.confidence >= action.stop_confidence
+        if stop and not guard_accepts(self.config, self.memory, self.steps, self.budget):
+            stop = False  # a target without a view that scores well yet: explore on
         if stop:
             self.stopped, self.stop_reason = True, "decider"
             self.record(Action(ActionKind.STOP, action.step_type, note=decision.reasoning[:500]))

@@ -18,6 +18,7 @@ from fasteqa.registry import missing_members
 
 if TYPE_CHECKING:
     from fasteqa.agent.config import AgentConfig
+    from fasteqa.agent.memory import BoundedMemory
     from fasteqa.types import ParsedQuestion
 
 
@@ -89,6 +90,18 @@ def stop_trigger(config: AgentConfig) -> StopTrigger:
     if config.stop_query == "local":
         return LocalStop()
     raise ConfigError(f"agent.stop_query: no stop trigger named {config.stop_query!r}; valid: memory, local")
+
+
+def guard_accepts(config: AgentConfig, memory: BoundedMemory, steps: int, budget: int) -> bool:
+    """The early-stop guard (``AgentConfig.stop_guard_min_score``): whether a "stop" is accepted,
+    i.e. every target has a kept view scoring at least the threshold, or at least
+    ``stop_guard_budget_fraction`` of the ``budget`` is spent (``steps``); always when off."""
+    threshold = config.stop_guard_min_score
+    if threshold is None or steps >= config.stop_guard_budget_fraction * budget:
+        return True
+    return all(
+        any(item.score >= threshold for item in memory.items(m)) for m in range(memory.n_targets)
+    )
 
 
 TRIGGER_HOOKS = ("in_spin", "asks")
