@@ -143,3 +143,13 @@ class EpisodeResult:
     """Seconds spent parsing the question (before the loop; not in any step's timings)."""
     answer_time_s: float = 0.0
     """Seconds spent on the final answer (after the loop; not in any step's timings)."""
+    views: int = 0
+    """Depth views integrated into the map: every sensed view (spin views included) and the
+    policy's extra views (3D-Mem: three per step). With ``steps`` and ``path_length_m`` it makes
+    the accounting of methods whose step means different things comparable."""
+    glimpses: int = 0
+    """Extra views taken as images only, never integrated (3D-Mem's frontier glimpses)."""
+    answer_source: str = "memory"
+    """Who answered: "memory" (the reasoner, from the memory views), "blind" (the reasoner with
+    no view at all: the blind baseline, or a policy that ended with nothing to answer from) or
+    "policy" (the policy's own answer, ``Policy.own_answer``)."""

@@ -125,7 +125,8 @@ def test_the_checkers_name_what_is_missing():
         def observe(self, ctx): ...
         def decide(self, ctx): ...
 
-    with pytest.raises(ConfigError, match=r"policy NoSpinView lacks spin_view: subclass .*BasePolicy"):
+    lacks = r"policy NoSpinView lacks senses \(a bool\), spin_view, looks, own_answer: subclass .*BasePolicy"
+    with pytest.raises(ConfigError, match=lacks):
         check_policy(NoSpinView())
     with pytest.raises(ConfigError, match="does not implement decide"):
         check_policy(BasePolicy())
@@ -144,5 +145,5 @@ def test_the_checkers_name_what_is_missing():
         check_strategy(FrontierStrategy())
     with pytest.raises(ConfigError, match=r"stop trigger object lacks in_spin, asks"):
         check_stop_trigger(object())
-    with pytest.raises(ConfigError, match="policy NoSpinView lacks spin_view"):
+    with pytest.raises(ConfigError, match="policy NoSpinView lacks senses"):
         Agent(NoSpinView(), build_perception(CONFIG.perception), CONFIG.agent, CONFIG.mapping)

@@ -109,9 +109,8 @@ class Agent:
                 action = ep.decide(ctx)  # local relevance step, else the doorway / frontier queue
                 if ep.stop_requested(action):  # the stop decider says the memory suffices
                     break
-                if action.kind == ActionKind.DONE:  # nothing left to explore
-                    ep.stop_reason = "explored"
-                    ep.record(action)
+                if action.kind in (ActionKind.DONE, ActionKind.STOP):  # nothing left / the policy stops
+                    ep.end(action)
                     break
                 ep.act(action)
         return ep.answer()  # chain of thought over the M·k memory views

@@ -15,10 +15,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fasteqa.agent.config import AgentConfig
+from fasteqa.agent.looks import MAX_LOOK_ROUNDS, take_looks
 from fasteqa.agent.memory import BoundedMemory, MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
 from fasteqa.agent.policy import Action, Policy, StepContext
 from fasteqa.agent.stopping import StopTrigger, guard_accepts, stop_trigger
+from fasteqa.agent.walking import TracedMoves, follow
 from fasteqa.mapping import Mapper
 from fasteqa.perception.base import Perception
 from fasteqa.perception.shared.concurrent import sense_view
@@ -91,6 +93,8 @@ class Episode:
         self.records: list[StepRecord] = []
         self.steps = 0  # steps counted toward the budget (spin views too when they count)
         self.path_length_m = 0.0
+        self.views = 0  # depth views integrated into the map (each step's own and extra ones)
+        self.glimpses = 0  # extra views taken as images only (3D-Mem's frontier glimpses)
         self.stopped, self.stop_reason = False, "budget"
         self._pending: StepRecord | None = None
         self._memory_changed = False
@@ -106,11 +110,17 @@ class Episode:
     # ------------------------------------------------------------------ sense
 
     def sense(self) -> StepContext:
-        """Map the current view, classify its rooms, score relevance, offer it to the memory."""
+        """Map the current view, classify its rooms, score relevance, offer it to the memory; take
+        the extra views the policy asks for (``Policy.looks``)."""
         obs, p, t = self.obs, self.perception, self.timer
         with t("mapping"):
             self.mapper.integrate(obs.depth, obs.K, obs.T_world_camera)
             self.mapper.update((obs.pose.x, obs.pose.y))
+        self.views += 1
+        if not self.policy.senses:  # the policy's own perception (3D-Mem): no per-view roles
+            pose = self.sim.pose
+            return self._sensed(StepContext(self.steps, obs, pose, self.mapper, self.parsed, [], t, (), None,
+                                            self.stop, self.calls))
         with t("perception"):
             # text-only roles read the view's caption: made once here, kept by the memory
             obs, captioned = p.described(obs)
@@ -123,11 +133,33 @@ class Episode:
         self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
         scores = tuple(float(c) for c in clip)
         ctx = StepContext(
-            self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t, scores, float(vqa), self.stop
+            self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t, scores, float(vqa), self.stop,
+            self.calls,
         )
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
+        return self._sensed(ctx)
+
+    def _sensed(self, ctx: StepContext) -> StepContext:
+        """Take the policy's extra views, let it observe, open the step's record."""
+        seen: list[Observation] = []
+        looked: list[Observation] = []  # every extra view of this step
+        for _ in range(MAX_LOOK_ROUNDS):
+            with self.timer("planning"):
+                looks = tuple(self.policy.looks(ctx, seen))
+            if not looks:
+                break
+            seen = take_looks(self.sim, self.mapper, looks, self.timer)
+            looked += seen
+            self.views += sum(look.integrate for look in looks)
+            self.glimpses += sum(not look.integrate for look in looks)
+        else:
+            name, n = self.policy.name, MAX_LOOK_ROUNDS
+            raise RuntimeError(f"policy {name} asked for extra views more than {n} times in one step")
+        with self.timer("planning"):
             self.policy.observe(ctx)
+        obs, rooms, clip = ctx.obs, ctx.rooms_seen, ctx.target_relevance
+        vqa = ctx.question_relevance
         self._pending = StepRecord(
             step=self.frame,
             pose=obs.pose,
@@ -135,8 +167,8 @@ class Episode:
             step_type="",
             rooms_seen=tuple(d.room for d in rooms),
             target_scores=tuple(round(float(c), 4) for c in clip),
-            vqa_score=round(float(vqa), 4),
-            visible_objects=visible_objects(obs),
+            vqa_score=None if vqa is None else round(float(vqa), 4),
+            visible_objects=visible_objects(obs, *looked),
         )
         return ctx
 
@@ -203,7 +235,7 @@ class Episode:
         with self.timer("render"):
             if action.kind == ActionKind.MOVE:
                 cfg = self.config
-                walk = _TracedMoves(self.sim)
+                walk = TracedMoves(self.sim)
                 moved, blocked, bump = follow(walk, action.legs_xy, cfg.max_step_m, cfg.slide_on_collision)
                 self.mapper.mark_walked(np.array(walk.points))  # its body was there: free space
                 self.path_length_m += moved
@@ -255,13 +287,27 @@ class Episode:
 
     # ------------------------------------------------------------------ answer
 
+    def end(self, action: Action) -> None:
+        """Close the episode on the policy's word: "done" (nothing left to explore) or its own
+        stop (3D-Mem: the chosen snapshot reached)."""
+        if action.kind == ActionKind.STOP:
+            self.stopped, self.stop_reason = True, "policy"
+        else:
+            self.stop_reason = "explored"
+        self.record(action)
+
     def answer(self) -> EpisodeResult:
-        """Answer from the memory (chain of thought unless switched off) and close the episode."""
-        with self.timer("reasoning"):
-            answer = self.perception.reasoner.answer(
-                self.task, self.parsed, self.memory.views(), chain_of_thought=self.config.chain_of_thought
-            )
-        self.calls["answer"] += 1
+        """The policy's own answer when it holds one, else the reasoner's from the memory (chain of
+        thought unless switched off; blind when the memory is empty); close the episode."""
+        answer, source = self.policy.own_answer(), "policy"
+        if answer is None:
+            views = self.memory.views()
+            with self.timer("reasoning"):
+                answer = self.perception.reasoner.answer(
+                    self.task, self.parsed, views, chain_of_thought=self.config.chain_of_thought
+                )
+            self.calls["answer"] += 1
+            source = "memory" if views else "blind"
         answer_time_s = sum(self.timer.lap().values())  # after the loop: in no step's timings
         if self.records:  # the answer's calls belong to the last step
             last = self.records[-1]
@@ -280,78 +326,13 @@ class Episode:
             budget_area_m2=self.budget_area_m2,
             parse_time_s=round(self.parse_time_s, 6),
             answer_time_s=round(answer_time_s, 6),
+            views=self.views,
+            glimpses=self.glimpses,
+            answer_source=source,
         )
         if self.observer is not None:
             self.observer.on_end(result)
         return result
-
-
-class _TracedMoves:
-    """A simulator's moves, with where each one ended (``points``, the start first)."""
-
-    def __init__(self, sim: Simulator):
-        self.sim = sim
-        self.points = [(sim.pose.x, sim.pose.y)]
-
-    @property
-    def pose(self):
-        return self.sim.pose
-
-    def move_to(self, x: float, y: float, max_step_m: float):
-        res = self.sim.move_to(x, y, max_step_m=max_step_m)
-        self.points.append((self.sim.pose.x, self.sim.pose.y))
-        return res
-
-
-def follow(
-    sim: Simulator, legs_xy: np.ndarray, max_step_m: float, slide: bool = False
-) -> tuple[float, bool, tuple[float, float] | None]:
-    """Walk the legs of a planned move in straight lines; stop at the first collision (with
-    ``slide``, a blocked leg first tries its x and y components, sliding along the obstacle).
-    Returns the distance walked, whether the move was blocked with little progress, and where
-    it bumped (0.3 m ahead of where it stopped, toward the leg's end; None when not blocked)."""
-    moved = 0.0
-    for x, y in legs_xy:
-        res = sim.move_to(float(x), float(y), max_step_m=max(max_step_m - moved, 0.0))
-        moved += res.distance_m
-        blocked = res.collided
-        if blocked and slide:
-            slid, blocked = _slide(sim, float(x), float(y), max(max_step_m - moved, 0.0))
-            moved += slid
-        if blocked:
-            q = sim.pose
-            d = math.hypot(x - q.x, y - q.y)
-            bump = None if d < 1e-6 else (q.x + 0.3 * (x - q.x) / d, q.y + 0.3 * (y - q.y) / d)
-            return moved, moved < 0.1, bump
-    return moved, False, None
-
-
-def _slide(sim: Simulator, x: float, y: float, left_m: float) -> tuple[float, bool]:
-    """After a collision: move along the larger, then the smaller axis component of what is
-    left of the leg to (x, y). Returns (distance moved, still short of (x, y))."""
-    p = sim.pose
-    x_first = abs(x - p.x) >= abs(y - p.y)
-    moved = 0.0
-    for along_x in (x_first, not x_first):
-        q = sim.pose
-        tx, ty = (x, q.y) if along_x else (q.x, y)
-        if math.hypot(tx - q.x, ty - q.y) < 0.05 or left_m - moved <= 0:
-            continue
-        moved += sim.move_to(tx, ty, max_step_m=left_m - moved).distance_m
-    if moved < 0.1 and left_m > 0.5:
-        # Wedged (a door jamb at the corner): step 0.25 m aside, 45° then 90° off the leg, and
-        # try the leg once more from there.
-        q = sim.pose
-        heading = math.atan2(y - q.y, x - q.x)
-        for off in (math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2):
-            a = heading + off
-            res = sim.move_to(q.x + 0.25 * math.cos(a), q.y + 0.25 * math.sin(a), max_step_m=0.25)
-            if res.distance_m >= 0.15:
-                moved += res.distance_m
-                moved += sim.move_to(x, y, max_step_m=max(left_m - moved, 0.0)).distance_m
-                break
-    q = sim.pose
-    return moved, math.hypot(x - q.x, y - q.y) > 0.15
 
 
 def obstruction(obs: Observation, cfg: AgentConfig) -> Action | None:
@@ -381,10 +362,14 @@ def median_below(values: np.ndarray, threshold: float) -> bool:
     return float(np.mean(np.array([lower, upper], dtype=values.dtype))) < threshold
 
 
-def visible_objects(obs: Observation, stride: int = 4) -> tuple[int, ...]:
-    """Object ids covering at least a few pixels of a subsampled instance image (cheap)."""
-    if obs.instance is None:
-        return ()
-    counts = np.bincount(obs.instance[::stride, ::stride].ravel().clip(0))
-    counts[0] = 0
-    return tuple(int(i) for i in np.nonzero(counts >= 3)[0])
+def visible_objects(obs: Observation, *more: Observation, stride: int = 4) -> tuple[int, ...]:
+    """Object ids covering at least a few pixels of a subsampled instance image (cheap), in any
+    of the views given (a step's own and its extra views)."""
+    seen: set[int] = set()
+    for view in (obs, *more):
+        if view.instance is None:
+            continue
+        counts = np.bincount(view.instance[::stride, ::stride].ravel().clip(0))
+        counts[0] = 0
+        seen.update(int(i) for i in np.nonzero(counts >= 3)[0])
+    return tuple(sorted(seen))

@@ -8,6 +8,7 @@ fallbacks look for floor never seen, or seen but cut off from the agent's island
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
@@ -68,6 +69,8 @@ class StepContext:
     stop: StopTrigger = field(default_factory=MemoryStop)
     """The episode's stop trigger (``Agent(stop=...)``): a policy reads its
     ``asks_after_look_around``."""
+    calls: Counter = field(default_factory=Counter)
+    """Model calls per role: a policy that calls a role itself adds them here (the step's record)."""
 
     def timed(self, stage: str) -> AbstractContextManager:
         return self.timer(stage) if self.timer is not None else nullcontext()

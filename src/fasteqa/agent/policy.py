@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Protocol
 
@@ -30,10 +31,11 @@ from fasteqa.agent.exploration import (
     unseen_space_step,
 )
 from fasteqa.agent.local import LocalRelevance, room_goal
+from fasteqa.agent.looks import Look
 from fasteqa.agent.weighted_frontiers import ValueWeightedFrontiers
 from fasteqa.mapping.value_map import ValueMap
-from fasteqa.records import ActionKind, StepType
-from fasteqa.types import EpisodeTask
+from fasteqa.records import ActionKind, AnswerResult, StepType
+from fasteqa.types import EpisodeTask, Observation
 
 if TYPE_CHECKING:
     from fasteqa.config import FastEQAConfig
@@ -47,6 +49,7 @@ __all__ = [
     "FastEQAPolicy",
     "FrontierStrategy",
     "LocalRelevance",
+    "Look",
     "PlainFrontiers",
     "Policy",
     "RandomPolicy",
@@ -77,9 +80,25 @@ class Policy(Protocol):
         exploration steps (ExploreEQAPolicy asks to stop at every one)."""
         ...
 
+    senses: bool
+    """Whether the loop runs the per-view roles (room classifier, target and question relevance)
+    on every view and offers it to the memory; False for a policy with its own perception (3D-Mem:
+    a detector and a chooser), whose memory then stays empty."""
 
-POLICY_MEMBERS = ("reset", "observe", "decide", "spin_view")
-"""The methods of ``Policy`` (besides the attributes ``name`` and ``explores``)."""
+    def looks(self, ctx: StepContext, seen: Sequence[Observation]) -> Sequence[Look]:
+        """Extra views to take before ``decide`` (agent/looks.py), called on every sensed view until
+        it returns none: first with ``seen`` empty, then with the views of the previous request
+        (in its order). 3D-Mem asks for its side views, then for one glimpse per new frontier."""
+        ...
+
+    def own_answer(self) -> AnswerResult | None:
+        """The answer the policy already holds (3D-Mem: the text given with the chosen snapshot);
+        None: the reasoner answers from the memory (blind when the memory is empty)."""
+        ...
+
+
+POLICY_MEMBERS = ("reset", "observe", "decide", "spin_view", "looks", "own_answer")
+"""The methods of ``Policy`` (besides the attributes ``name``, ``explores`` and ``senses``)."""
 
 
 class BasePolicy:
@@ -87,6 +106,7 @@ class BasePolicy:
 
     name: str = "policy"
     explores: bool = True
+    senses: bool = True
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
         """Nothing to forget."""
@@ -100,6 +120,14 @@ class BasePolicy:
     def spin_view(self, action: Action) -> Action:
         """The spin view as the loop made it."""
         return action
+
+    def looks(self, ctx: StepContext, seen: Sequence[Observation]) -> Sequence[Look]:
+        """No extra views."""
+        return ()
+
+    def own_answer(self) -> AnswerResult | None:
+        """No answer of its own."""
+        return None
 
 
 @dataclass
