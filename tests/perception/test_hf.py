@@ -402,7 +402,7 @@ def test_backend_passes_the_conformance_checker(models, encoder):
 
 
 def test_chooser_reads_the_label_probabilities_after_the_reply_start(models, tmp_path):
-    from fasteqa.perception.base import Chooser, ChoiceOption
+    from fasteqa.perception.base import ChoiceOption, Chooser
     from fasteqa.perception.hf.chooser import REPLY_START
     from fasteqa.perception.shared import choices as C
 
@@ -433,8 +433,8 @@ def test_chooser_answers_and_a_text_choice_goes_to_the_llm(models):
 
     b = make(models)
     chooser = b.for_role("chooser")
-    got = chooser.choose("Which helps to find the sofa ?", [ChoiceOption("A", "sofa"), ChoiceOption("B", "stove")],
-                         want_answer=True)  # fmt: skip
+    options = [ChoiceOption("A", "sofa"), ChoiceOption("B", "stove")]
+    got = chooser.choose("Which helps to find the sofa ?", options, want_answer=True)
     assert got.index in (0, 1) and isinstance(got.answer, str)
     assert ("llm", models["llm"]) in b._models and ("vlm", models["llava"]) not in b._models
     assert b.usage.snapshot()["chooser"]["calls"] == 2  # the scoring and the answer

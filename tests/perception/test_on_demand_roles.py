@@ -32,15 +32,21 @@ def test_left_at_none_they_follow_the_reasoner_and_the_room_classifier():
     learned = PerceptionConfig(**LEARNED)
     assert (learned.backend_of("chooser"), learned.backend_of("detector")) == ("learned", "learned")
     # The openai backend detects nothing: its room classifier leaves the detector unserved.
-    chat = PerceptionConfig(reasoner="openai", room_classifier="openai", openai={"base_url": "http://127.0.0.1:9/v1"})
+    chat = PerceptionConfig(
+        reasoner="openai", room_classifier="openai", openai={"base_url": "http://127.0.0.1:9/v1"}
+    )
     assert (chat.backend_of("chooser"), chat.backend_of("detector")) == ("openai", None)
     assert "detector" not in chat.active_roles
     bundle = build_perception(chat)
     assert bundle.detector is None
-    with pytest.raises(ConfigError, match="needs the detector role.*perception.detector to one of semantic, learned"):
+    with pytest.raises(
+        ConfigError, match="needs the detector role.*perception.detector to one of semantic, learned"
+    ):
         bundle.require("detector")
     # Named, a role is served by that backend whatever the reasoner's.
-    mixed = PerceptionConfig(reasoner="openai", detector="semantic", openai={"base_url": "http://127.0.0.1:9/v1"})
+    mixed = PerceptionConfig(
+        reasoner="openai", detector="semantic", openai={"base_url": "http://127.0.0.1:9/v1"}
+    )
     assert mixed.backend_of("detector") == "semantic" and mixed.backend_of("chooser") == "openai"
     with pytest.raises(ConfigError, match="cannot serve the detector role; valid: semantic, learned"):
         PerceptionConfig(detector="openai")
@@ -61,7 +67,9 @@ def test_configs_and_run_directories_from_before_keep_their_identity():
     over = FastEQAConfig().with_overrides(perception_overrides("learned"))
     old_learned = {**new, "config": json.loads(json.dumps(over.to_dict()))}
     del old_learned["config"]["perception"]["chooser"], old_learned["config"]["perception"]["detector"]
-    assert rundir.resume_difference(old_learned, {**new, "config": over.to_dict()}, complete_config)[0] is None
+    assert (
+        rundir.resume_difference(old_learned, {**new, "config": over.to_dict()}, complete_config)[0] is None
+    )
 
 
 def test_oracle_roles_list_them_only_for_a_policy_that_calls_them():

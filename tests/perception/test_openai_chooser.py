@@ -12,7 +12,7 @@ openai = pytest.importorskip("openai")
 from fake_openai_server import FakeChatServer, Reply  # noqa: E402
 
 from fasteqa.errors import ModelResponseError  # noqa: E402
-from fasteqa.perception.base import Chooser, ChoiceOption, Perception  # noqa: E402
+from fasteqa.perception.base import ChoiceOption, Chooser, Perception  # noqa: E402
 from fasteqa.perception.check import check_perception  # noqa: E402
 from fasteqa.perception.config import PerceptionConfig  # noqa: E402
 from fasteqa.perception.factory import build_perception  # noqa: E402
@@ -51,7 +51,11 @@ def obs(seed: int, caption: str | None = None) -> Observation:
 
 def images(recorded) -> list[str]:
     content = recorded.body["messages"][-1]["content"]
-    return [p["image_url"]["url"] for p in content if p["type"] == "image_url"] if isinstance(content, list) else []
+    return (
+        [p["image_url"]["url"] for p in content if p["type"] == "image_url"]
+        if isinstance(content, list)
+        else []
+    )
 
 
 def prompt_text(recorded) -> str:
@@ -131,6 +135,8 @@ def test_the_factory_gives_the_reasoners_endpoint_a_chooser_counted_once(server)
 
 
 def test_the_chooser_conforms(server):
-    server.default = lambda body: Reply(json.dumps({"label": "A", "answer": "x"}), top_logprobs={"A": 0.9, "B": 0.1})
+    server.default = lambda body: Reply(
+        json.dumps({"label": "A", "answer": "x"}), top_logprobs={"A": 0.9, "B": 0.1}
+    )
     backend = OpenAIBackend(OpenAIConfig(model="fake-vlm", base_url=server.url, api_key_env=KEY_ENV))
     assert check_perception(backend, ["chooser"]) == ("chooser",)

@@ -12,7 +12,7 @@ import pytest
 from semantic_fixtures import H, W, scene, view
 
 from fasteqa.errors import FastEQAError
-from fasteqa.perception.base import Chooser, ChoiceOption, Detector
+from fasteqa.perception.base import ChoiceOption, Chooser, Detector
 from fasteqa.perception.config import NoiseConfig
 from fasteqa.perception.semantic.backend import SemanticBackend
 from fasteqa.types import Pose

@@ -24,12 +24,12 @@ import numpy as np
 from fasteqa.errors import FastEQAError
 from fasteqa.perception.base import (
     DEFAULT_ROOM_VOCABULARY,
-    Choice,
-    ChoiceOption,
-    Detection,
     JUDGE_KINDS,
     ROLES,
+    Choice,
+    ChoiceOption,
     Concurrent,
+    Detection,
     KindedJudge,
     PromptedJudge,
     RoleLimited,
@@ -342,8 +342,8 @@ def _check_chooser(obj: object, probe: _Probe) -> None:
     views = probe.observations
     h, w = views[0].shape
     by_view = [ChoiceOption(CHOICE_LETTERS[i], f"view {i + 1}", view=v) for i, v in enumerate(views)]
-    points = [ChoiceOption(ch, pixel=(int(w * f), h - 2)) for ch, f in zip("ABC", (0.2, 0.5, 0.8), strict=True)]
-    by_text = [ChoiceOption(ch, t) for ch, t in zip("ABC", ("sofa", "stove", "lamp"), strict=True)]
+    points = [ChoiceOption(ch, pixel=(int(w * f), h - 2)) for ch, f in (("A", 0.2), ("B", 0.5), ("C", 0.8))]
+    by_text = [ChoiceOption(ch, t) for ch, t in (("A", "sofa"), ("B", "stove"), ("C", "lamp"))]
     cases = (
         ("Which view shows the sofa?", by_view, (), True),
         ("Which point would you explore to find the sofa?", points, views[:1], False),
@@ -360,7 +360,7 @@ def _check_chooser(obj: object, probe: _Probe) -> None:
             _fail("chooser", "choose", f"answer must be a str, got {got.answer!r}")
         if got.probabilities:
             if len(got.probabilities) != k:
-                _fail("chooser", "choose", f"must give one probability per option ({k}), got {got.probabilities!r}")
+                _fail("chooser", "choose", f"must give one probability per option: {got.probabilities!r}")
             for p in got.probabilities:
                 _probability("chooser", "choose probabilities", p)
             if abs(sum(got.probabilities) - 1.0) > 1e-3:
@@ -385,7 +385,8 @@ def _check_detector(obj: object, probe: _Probe) -> None:
                 if not isinstance(mask, np.ndarray) or mask.shape != obs.shape or mask.dtype != np.bool_:
                     _fail("detector", "detect", f"mask must be a bool array of shape {obs.shape}")
                 _probability("detector", "detect score", d.score)
-                if d.instance is not None and (isinstance(d.instance, bool) or not isinstance(d.instance, int)):
+                bad_id = isinstance(d.instance, bool) or not isinstance(d.instance, (int, type(None)))
+                if bad_id:
                     _fail("detector", "detect", f"instance must be None or an int, got {d.instance!r}")
 
 

@@ -294,8 +294,7 @@ class PerceptionConfig:
         return tuple(
             role
             for role in self.active_roles
-            if (role not in ON_DEMAND_ROLES or role in called)
-            and BACKENDS.get(self.backend_of(role)).oracle
+            if (role not in ON_DEMAND_ROLES or role in called) and BACKENDS.get(self.backend_of(role)).oracle
         )
 
     @property
@@ -312,7 +311,6 @@ class PerceptionConfig:
 def _build(cls: type, values: Mapping[str, Any], name: str) -> Any:
     # Field types are checked (and unknown keys refused) before the class sees the values.
     return build_checked(cls, values, f"perception.{name}.")
-
 
 
 def _settings_fields() -> tuple[str, ...]:

@@ -89,7 +89,10 @@ def preflight(config: Any) -> list[EndpointCheck]:
     except ImportError:
         return []
     active = getattr(perception, "active_roles", ROLES)  # an unused captioner is not called
-    roles = [r for r in active if getattr(perception, r, None) == "openai"]
+    backend_of = getattr(perception, "backend_of", None)  # the chooser may follow the reasoner
+    if not callable(backend_of):
+        backend_of = lambda r: getattr(perception, r, None)  # noqa: E731
+    roles = [r for r in active if backend_of(r) == "openai"]
     if not roles or settings is None:
         return []
     endpoints = getattr(settings, "endpoints", None)

@@ -87,7 +87,9 @@ class OpenAIChooser:
             pixels = []
         schema = C.choice_schema(labels, want_answer)
         max_tokens = None if want_answer else 24
-        reply = b._ask(ROLE, text, pixels, json_mode=True, schema=schema, logprobs=True, max_tokens=max_tokens)
+        reply = b._ask(
+            ROLE, text, pixels, json_mode=True, schema=schema, logprobs=True, max_tokens=max_tokens
+        )
         if b._refused(reply):
             b._raise_refusal(ROLE, reply)
         obj = prompts.extract_json_object(reply.text)

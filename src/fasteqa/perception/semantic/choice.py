@@ -42,7 +42,7 @@ import numpy as np
 
 from fasteqa.perception import vocabulary as V
 from fasteqa.perception.base import Choice, ChoiceOption, Detection
-from fasteqa.perception.semantic.scene import SceneState, ViewFacts, norm
+from fasteqa.perception.semantic.scene import ViewFacts, norm
 from fasteqa.types import Observation, Target
 
 POINT_SIGMA_FRACTION = 0.15
@@ -186,7 +186,9 @@ class EvidenceRules:
             if scene.names_category(t.name, words):
                 return 1.0
             room = t.room or V.IMPLIED_ROOMS.get(scene.lexicon.canonical_object(t.name) or "")
-            if room is not None and (norm(room) == words or (kind is not None and kind == scene.lexicon.room_type(room))):
+            if room is not None and (
+                norm(room) == words or (kind is not None and kind == scene.lexicon.room_type(room))
+            ):
                 best = self.config.room_in_view_weight
         return best
 

@@ -25,10 +25,15 @@ def images_of(options: Sequence[ChoiceOption], views: Sequence[Observation]) -> 
     return [*views, *(o.view for o in options if o.view is not None)]
 
 
-def views_text(options: Sequence[ChoiceOption], views: Sequence[Observation], captions: Sequence[str] | None = None) -> str:
+def views_text(
+    options: Sequence[ChoiceOption], views: Sequence[Observation], captions: Sequence[str] | None = None
+) -> str:
     """One line per image: what it is (a shared view, an option's view) and, on a text-only
     endpoint, its caption (``captions``, one per image of ``images_of``)."""
-    names = [f"the robot's current view{' (the options are points drawn on it)' if i == 0 else ''}" for i in range(len(views))]
+    names = [
+        f"the robot's current view{' (the options are points drawn on it)' if i == 0 else ''}"
+        for i in range(len(views))
+    ]
     names += [f"the view of option {o.label}" for o in options if o.view is not None]
     lines = []
     for k, name in enumerate(names):
@@ -119,5 +124,7 @@ def make_choice(
         index = max(range(len(probs)), key=lambda i: (probs[i], -i))
     if index is None:
         return Choice(None, answer, probs)
-    rest = sorted((i for i in range(len(labels)) if i != index), key=lambda i: (-probs[i], i)) if probs else []
+    rest = (
+        sorted((i for i in range(len(labels)) if i != index), key=lambda i: (-probs[i], i)) if probs else []
+    )
     return Choice(index, answer, probs, (index, *rest))
