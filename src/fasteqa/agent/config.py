@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass, field
 
 from fasteqa.agent.peers.explore_eqa_config import ExploreEQAConfig
+from fasteqa.agent.peers.fine_eqa_config import FineEQAConfig
 from fasteqa.agent.peers.three_d_mem_config import ThreeDMemConfig
 from fasteqa.config import ConfigError, check_bool, check_choice, check_positive, check_range
 
@@ -189,6 +190,9 @@ class AgentConfig:
     explore_eqa: ExploreEQAConfig = field(default_factory=ExploreEQAConfig)
     """The Explore-EQA baseline (policy ``explore-eqa``): value-weighted frontier sampling and
     confidence stopping; unused by the other policies."""
+    fine_eqa: FineEQAConfig = field(default_factory=FineEQAConfig)
+    """The Fine-EQA peer (policy ``fine-eqa``): target regions, the region grid and goal points;
+    unused by the other policies."""
     three_d_mem: ThreeDMemConfig = field(default_factory=ThreeDMemConfig)
     """The 3D-Mem peer (policy ``3d-mem``): snapshot memory, Snapshot-or-Frontier choice; unused
     by the other policies."""

@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+from fasteqa.agent.peers.fine_eqa_config import FINE_EQA_REGIONS
 from fasteqa.agent.reference import DEVIATIONS, REFERENCE_OVERRIDES
 from fasteqa.errors import ConfigError
 from fasteqa.registry import Registry, load_target, missing_members
@@ -121,6 +122,11 @@ register_policy(
     "fasteqa.agent.peers.explore_eqa:build_explore_eqa",
     "Explore-EQA: frontiers sampled by a semantic value map, confidence stopping (baseline)",
 )
+register_policy(
+    "fine-eqa",
+    "fasteqa.agent.peers.fine_eqa:build_fine_eqa",
+    "Fine-EQA: Explore-EQA + target regions and goal points, a stop on the current view (peer)",
+)
 
 BUDGET_SWEEP = (1.5, 2.0)
 """The budget factors of the budget sweep besides the default 3 (agent.budget_factor)."""
@@ -130,6 +136,12 @@ register_preset("fbe", "frontier-based exploration baseline", policy="fbe")
 register_preset("random", "random-waypoint baseline", policy="random")
 register_preset("blind", "no exploration (what the question alone gives away)", policy="blind")
 register_preset("explore-eqa", "Explore-EQA baseline (Ren et al. 2024)", policy="explore-eqa")
+# Fine-EQA's camera (512x512, hfov 90, no tilt), its region vocabulary, and no initial spin.
+register_preset(
+    "fine-eqa", "Fine-EQA peer (Jiang et al. 2025): target regions, goal points, per-view stop", policy="fine-eqa",
+    **{"camera.width": 512, "camera.height": 512, "camera.hfov_deg": 90.0, "camera.tilt_deg": 0.0,
+       "agent.spin_views": 0, "perception.room_vocabulary": FINE_EQA_REGIONS},
+)
 # The paper's ablations (Table 5): without doorway frontiers, without CLIP (λ = 0), without VLM
 # scoring (λ = 1), without chain of thought; and the memory-size sweep k = 1..6.
 register_preset(

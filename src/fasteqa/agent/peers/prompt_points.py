@@ -3,9 +3,10 @@ scored by a VLM, written into the semantic value map (Ren et al. 2024, "Explore 
 
 Per view:
 
-1. **Points** (``find_prompt_points``): for each frontier of the map (best first), the farthest
-   point of the planned path toward it, at most ``max_distance_m`` along it (one step), on the
-   floor, that projects into the view (at least ``circle_radius_px`` inside the border) and is not
+1. **Points** (``find_prompt_points``): for each frontier of the map (best first) that the view
+   shows (one of its cells, the one nearest its centre, is drawn inside the view and not hidden),
+   the farthest point of the planned path toward that cell, at most ``max_distance_m`` along it
+   (one step), on the floor, that projects into the view (at least ``circle_radius_px`` inside the border) and is not
    hidden (the depth at its pixel is not nearer than the point). It is kept when it lies
    ``min_separation_m`` from the points kept before it (and its disc does not overlap theirs); at
    most ``max_points``, lettered A, B, ... from left to right. Only directions the agent can walk
@@ -54,6 +55,7 @@ class PromptPoint:
     pixel: tuple[int, int]
     """(u, v) in the view, pixels."""
     frontier_xy: tuple[float, float]
+    """The frontier cell (of the cluster, the one in view nearest its centre) the point leads to."""
     depth_m: float
     """Its z-depth in the camera frame, metres."""
 
@@ -84,7 +86,8 @@ def find_prompt_points(
     for frontier in mapper.frontiers():
         if len(kept) >= config.max_points:
             break
-        path = mapper.plan(here_xy, frontier.center_xy)
+        goal = _goal_in_view(mapper, frontier, obs, floor_z, config)
+        path = None if goal is None else mapper.plan(here_xy, goal)
         if path is None:
             continue
         point = _farthest_visible(path.waypoints_xy, obs, floor_z, config)
@@ -95,12 +98,52 @@ def find_prompt_points(
             continue
         if any(math.hypot(u - k[1][0], v - k[1][1]) < 2 * r for k in kept):  # the discs would overlap
             continue
-        kept.append((xy, (u, v), frontier.center_xy, depth_m))
+        kept.append((xy, (u, v), goal, depth_m))
     kept.sort(key=lambda k: k[1][0])
     return [PromptPoint(LETTERS[i], xy, px, f, d) for i, (xy, px, f, d) in enumerate(kept)]
 
 
 _SAMPLE_M = 0.25  # the path toward a frontier is tried every this many metres
+
+
+def _visible(pixels: np.ndarray, depth_m: np.ndarray, obs: Observation, config: PromptPointsConfig) -> np.ndarray:
+    """(N,) bool: the projected points ``pixels`` ((N, 2) float u, v) with z-depth ``depth_m`` lie
+    inside the view (a disc's radius from the border), in front of the camera and not hidden."""
+    h, w = obs.depth.shape
+    r = config.circle_radius_px
+    u, v = np.round(pixels[:, 0]).astype(np.int64), np.round(pixels[:, 1]).astype(np.int64)
+    ok = (depth_m > 0.1) & (u >= r) & (u < w - r) & (v >= r) & (v < h - r)
+    seen = np.zeros(len(u))
+    seen[ok] = obs.depth[v[ok], u[ok]]
+    return ok & ~((seen > 0) & (seen < depth_m - config.occlusion_tolerance_m))
+
+
+def _project_many(xy: np.ndarray, z: float, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) pixels and (N,) z-depths of the floor points ``xy`` ((N, 2) world metres at height z)."""
+    T = np.asarray(obs.T_world_camera, dtype=np.float64)
+    world = np.column_stack([xy, np.full(len(xy), z)])
+    cam = (world - T[:3, 3]) @ T[:3, :3]
+    K = np.asarray(obs.K, dtype=np.float64)
+    zc = np.where(cam[:, 2] > 1e-6, cam[:, 2], 1e-6)
+    return np.column_stack([K[0, 0] * cam[:, 0] / zc + K[0, 2], K[1, 1] * cam[:, 1] / zc + K[1, 2]]), cam[:, 2]
+
+
+def _goal_in_view(mapper: Mapper, frontier, obs: Observation, floor_z: float,
+                  config: PromptPointsConfig) -> tuple[float, float] | None:  # fmt: skip
+    """The cell of the frontier's cluster that the view shows nearest its centre (world xy); the
+    centre itself when the cluster has no cells listed; None when the view shows none of it."""
+    cells = np.asarray(frontier.cells)
+    if len(cells) == 0:
+        return frontier.center_xy
+    maps = mapper.maps
+    xy = np.asarray(maps.origin) + (cells + 0.5) * maps.voxel_size_m
+    pixels, depth = _project_many(xy, floor_z, obs)
+    shown = _visible(pixels, depth, obs, config)
+    if not shown.any():
+        return None
+    xy = xy[shown]
+    best = int(np.argmin(np.hypot(*(xy - np.asarray(frontier.center_xy)).T)))
+    return float(xy[best, 0]), float(xy[best, 1])
 
 
 def _farthest_visible(
