@@ -68,7 +68,8 @@ def test_bad_values_name_the_field():
 
 def test_guard_needs_a_good_view_of_every_target_or_most_of_the_budget():
     memory = BoundedMemory(2, MemoryConfig(k=2, dedup=False))
-    view = Observation(np.zeros((4, 4, 3), np.uint8), np.ones((4, 4), np.float32), np.eye(4), np.eye(3), Pose(0, 0))
+    rgb, depth = np.zeros((4, 4, 3), np.uint8), np.ones((4, 4), np.float32)
+    view = Observation(rgb, depth, np.eye(4), np.eye(3), Pose(0, 0))
     memory.update(0, view, [0.9, 0.1], 0.1)  # target 0: 0.66, target 1: 0.1
     on = AgentConfig(stop_guard_min_score=0.5)
     assert guard_accepts(AgentConfig(), memory, steps=1, budget=20)  # off: always
@@ -81,10 +82,10 @@ def test_guard_needs_a_good_view_of_every_target_or_most_of_the_budget():
 def test_unchanged_memory_is_not_asked_again(sim5, small_config):
     config = small_config.with_overrides({"agent.max_steps": 30})
     _, plain = run(sim5, config, verdict=False)
-    repeats = sum(a == b for a, b in zip(plain.asked, plain.asked[1:]))
+    repeats = sum(a == b for a, b in zip(plain.asked, plain.asked[1:], strict=False))
     assert repeats > 0  # today: the same memory is asked about again (look-arounds, spin views)
     _, skipping = run(sim5, config.with_overrides({"agent.stop_skip_unchanged": True}), verdict=False)
-    assert all(a != b for a, b in zip(skipping.asked, skipping.asked[1:]))
+    assert all(a != b for a, b in zip(skipping.asked, skipping.asked[1:], strict=False))
     assert len(skipping.asked) == len(plain.asked) - repeats
 
 

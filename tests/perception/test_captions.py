@@ -207,7 +207,8 @@ def test_blind_on_the_same_endpoint_lists_no_oracle_role(server, bench, tmp_path
     """The blind control never senses a view: the captioner it never calls is no oracle role."""
     assert resolve(*text_only("http://x/v1")).oracle_roles == ("captioner",)
     assert resolve("--policy", "blind", *text_only("http://x/v1")).oracle_roles == ()
-    assert resolve("--preset", "blind", "--perception", "semantic").oracle_roles == ("parser", "reasoner", "judge")
+    oracle_blind = resolve("--preset", "blind", "--perception", "semantic").oracle_roles
+    assert oracle_blind == ("parser", "reasoner", "judge")
     out = tmp_path / "blind"
     argv = ["eval", "--benchmark", str(bench), "--out", str(out), "--quiet", "--policy", "blind"]
     assert main([*argv, *CHEAP, *text_only(server.url)]) == 0

@@ -65,7 +65,8 @@ def test_bad_speed_and_margin_are_refused():
 def test_a_slow_server_times_out_at_the_configured_value_and_not_with_a_derived_one(server):
     server.push(Reply("slow", sleep_s=1.0), Reply("slow", sleep_s=1.0))
     plain = ChatClient(settings(server))
-    with pytest.raises(ModelResponseError, match=r"at http://127\.0\.0\.1:\d+/v1 failed \(timeout\): no reply within 0\.5 s"):
+    said = r"at http://127\.0\.0\.1:\d+/v1 failed \(timeout\): no reply within 0\.5 s"
+    with pytest.raises(ModelResponseError, match=said):
         plain.chat("reasoner", [{"role": "user", "content": "hi"}], max_tokens=20)
     derived = ChatClient(settings(server, measured_speed={"latency_s": 0.2, "s_per_token": 0.05}))
     assert derived.request_timeout_s(20) == pytest.approx(2.4)
@@ -94,7 +95,7 @@ def test_preflight_measures_prints_and_the_episodes_get_the_figures(server):
     (check,) = preflight(cfg)
     body = server.requests[0].body
     assert body["max_tokens"] == 16 and "Count from 1 to 20" in body["messages"][0]["content"]
-    assert check.roles == ("parser", "reasoner") and check.speed["s_per_token"] == 0.1
+    assert {"parser", "reasoner"} <= set(check.roles) and check.speed["s_per_token"] == 0.1
     line = check.line
     assert server.url in line and "served as 'qwen2.5-coder-1.5b-instruct-q4_k_m'" in line
     assert "10.0 tokens/s" in line and "reasoner" in line and "parser" in line

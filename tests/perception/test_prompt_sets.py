@@ -92,7 +92,8 @@ def test_static_first_puts_the_views_last():
 
 def test_unknown_prompt_set_is_refused_with_the_valid_ones():
     assert PROMPT_SETS == ("default", "reference", "static-first")
-    with pytest.raises(ConfigError, match="unknown perception.prompt_set 'paper'; valid: default, reference, static-first"):
+    valid = "default, reference, static-first"
+    with pytest.raises(ConfigError, match=f"unknown perception.prompt_set 'paper'; valid: {valid}"):
         PerceptionConfig(prompt_set="paper")
     with pytest.raises(ConfigError, match="valid: default, reference"):
         PromptSet("Reference")

@@ -21,9 +21,13 @@ from fasteqa.records import MemoryItem  # noqa: E402
 from fasteqa.types import Observation, ParsedQuestion, Pose, Question, Target  # noqa: E402
 
 KEY_ENV = "FASTEQA_TEST_OPENAI_KEY"
-QUESTION = Question("q1", "procedural:1", "What color is the sofa?", choices=("red", "blue", "green", "black"))
+QUESTION = Question(
+    "q1", "procedural:1", "What color is the sofa?", choices=("red", "blue", "green", "black")
+)
 OPEN = dataclasses.replace(QUESTION, choices=None)
-PARSED = ParsedQuestion(targets=(Target("sofa", "living room"),), rooms=("living room",), question_type="attribute")
+PARSED = ParsedQuestion(
+    targets=(Target("sofa", "living room"),), rooms=("living room",), question_type="attribute"
+)
 
 
 @pytest.fixture
@@ -53,7 +57,8 @@ def obs(caption: str | None = None, seed: int = 0) -> Observation:
 
 
 def memory(n: int = 2) -> list[MemoryItem]:
-    return [MemoryItem(0, i, obs(f"a living room with a blue sofa ({i})", i), 0.5, 0.5, 0.5) for i in range(n)]
+    views = [obs(f"a living room with a blue sofa ({i})", i) for i in range(n)]
+    return [MemoryItem(0, i, v, 0.5, 0.5, 0.5) for i, v in enumerate(views)]
 
 
 def follow_ups(server) -> list[dict]:
@@ -164,7 +169,8 @@ def test_bounded_stop_reasoning(server):
     assert b.should_stop(QUESTION, PARSED, memory(), current=obs("a hallway")).stop is True
     body = server.requests[0].body
     assert body["max_tokens"] == 96
-    assert "at most 57 words" in body["messages"][0]["content"] and '"Stop: yes"' in body["messages"][0]["content"]
+    text = body["messages"][0]["content"]
+    assert "at most 57 words" in text and '"Stop: yes"' in text
 
 
 # ----------------------------------------------------------------------------- one request per view
@@ -172,15 +178,20 @@ def test_bounded_stop_reasoning(server):
 
 def _perception(b: OpenAIBackend) -> Perception:
     return Perception(
-        parser=b, room_classifier=b.for_role("room_classifier"), target_relevance=b.for_role("target_relevance"),
-        question_relevance=b.for_role("question_relevance"), room_heatmap=b.for_role("room_heatmap"),
+        parser=b,
+        room_classifier=b.for_role("room_classifier"),
+        target_relevance=b.for_role("target_relevance"),
+        question_relevance=b.for_role("question_relevance"),
+        room_heatmap=b.for_role("room_heatmap"),
         reasoner=b,
     )
 
 
 def test_joint_view_is_one_structured_request(server):
-    reply = json.dumps({"rooms": ["living room"], "target_1": "yes", "target_2": "no", "answers_question": "yes"})
-    positions = [{"x": 0.99}] * 5 + [{"yes": 0.8, "no": 0.2}, {"x": 0.99}, {"no": 0.9, "yes": 0.1}, {"yes": 0.6, "no": 0.4}]
+    said = {"rooms": ["living room"], "target_1": "yes", "target_2": "no", "answers_question": "yes"}
+    reply = json.dumps(said)
+    yes_no = [{"yes": 0.8, "no": 0.2}, {"x": 0.99}, {"no": 0.9, "yes": 0.1}, {"yes": 0.6, "no": 0.4}]
+    positions = [{"x": 0.99}] * 5 + yes_no
     server.push(Reply(reply, positions=positions))
     b = make(server, vision=False, joint_view=True)
     p = _perception(b)

@@ -364,7 +364,8 @@ class OpenAIBackend(ChatClient):
         a prompt cache reuses it)."""
         messages, hashes = asked
         turn = [{"role": "assistant", "content": said}, {"role": "user", "content": prompt}]
-        return self.chat("reasoner", messages + turn, hashes, max_tokens=self.config.follow_up_max_tokens, **kw)
+        limit = self.config.follow_up_max_tokens
+        return self.chat("reasoner", messages + turn, hashes, max_tokens=limit, **kw)
 
     def _follow_up_stop(self, asked, said: str) -> bool | None:
         reply = self._follow_up(
@@ -426,8 +427,9 @@ class OpenAIBackend(ChatClient):
         reply = self._follow_up(
             asked, said, prompt, json_mode=True, schema=decisions.choice_schema(letters), logprobs=True
         )
+        text = "" if self._refused(reply) else reply.text
         for kind, read in (
-            ("answer_follow_up", lambda: None if self._refused(reply) else decisions.choice_in_reply(reply.text, question)),
+            ("answer_follow_up", lambda: decisions.choice_in_reply(text, question)),
             ("answer_logprobs", lambda: decisions.letter_from_logprobs(reply.top_logprobs, letters)),
             ("answer_mentioned", lambda: decisions.mentioned_choice(said, question)),
             ("answer_first_choice", lambda: letters[0]),

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 from fasteqa.perception.openai.chat import ChatClient, ChatReply
 from fasteqa.perception.openai.config import OpenAIConfig
+from fasteqa.perception.openai.view import view_max_tokens
 
 PROBE_TOKENS = 16
 PROBE_PROMPT = "Count from 1 to 20, separated by spaces. Reply with the numbers only."
@@ -57,17 +58,23 @@ def speed_from(reply: ChatReply, wall_s: float) -> dict[str, float]:
 
 
 def role_max_tokens(settings: OpenAIConfig, role: str) -> int:
-    """The most tokens one request of ``role`` may produce: the reasoning roles ``max_tokens``
-    (the stop check ``stop_max_tokens`` when smaller, but its answer needs ``max_tokens``),
-    p("yes") two."""
-    if role in ("question_relevance", "target_relevance") and not settings.joint_view:
+    """The most tokens one request of ``role`` may produce: p("yes") two, the one request per view
+    (``joint_view``) enough for its rooms and three yes / no, the other roles ``max_tokens``."""
+    if role in ("question_relevance", "target_relevance"):
         return YES_NO_TOKENS
+    if role == "room_classifier" and settings.joint_view and not settings.vision:
+        return view_max_tokens(3)
     return settings.max_tokens
 
 
 def role_timeouts(client: ChatClient, roles: Sequence[str]) -> dict[str, float]:
-    """Each role's derived timeout at a nominal prompt of about 1,000 tokens (the pre-flight line)."""
-    return {r: client.request_timeout_s(role_max_tokens(client.config, r), NOMINAL_PROMPT_CHARS) for r in roles}
+    """Each role's derived timeout at a nominal prompt of about 1,000 tokens (the pre-flight line);
+    the room heatmap, which makes no request, is left out."""
+    return {
+        r: client.request_timeout_s(role_max_tokens(client.config, r), NOMINAL_PROMPT_CHARS)
+        for r in roles
+        if r != "room_heatmap"
+    }
 
 
 def speed_line(client: ChatClient, reply: ChatReply, roles: Sequence[str]) -> str:

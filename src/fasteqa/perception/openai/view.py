@@ -22,7 +22,8 @@ def target_key(index: int) -> str:
 def view_schema(vocabulary: Sequence[str], n_targets: int) -> dict:
     """{"rooms": [room types], "target_1": yes|no, ..., "answers_question": yes|no}."""
     yes_no = {"type": "string", "enum": ["yes", "no"]}
-    props: dict[str, object] = {"rooms": {"type": "array", "items": {"type": "string", "enum": list(vocabulary)}}}
+    rooms = {"type": "array", "items": {"type": "string", "enum": list(vocabulary)}}
+    props: dict[str, object] = {"rooms": rooms}
     props.update({target_key(i): yes_no for i in range(n_targets)})
     props[QUESTION_KEY] = yes_no
     return {"type": "object", "properties": props, "required": list(props), "additionalProperties": False}
