@@ -174,8 +174,8 @@ class PerceivedScene(SceneState):
         room_names = self.model.classes["room"]
         surface_probs = upsample(pred.surface, shape)
         surface_map = surface_probs.argmax(axis=0)
-        object_ids = np.zeros(shape, np.int32)
-        room_id_map = np.full(shape, -1, np.int32)
+        object_ids = np.zeros(shape, np.int16)  # kept per view: small ids, small arrays
+        room_id_map = np.full(shape, -1, np.int16)
         # Rooms in view: each predicted type with enough pixels joins or starts a perceived room.
         room_ids: dict[int, int] = {}
         rooms: dict[int, int] = {}
