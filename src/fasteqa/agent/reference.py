@@ -60,7 +60,10 @@ DEVIATIONS: tuple[Deviation, ...] = (
     # prompts (model backends only: the semantic backend reads no prompt)
     Deviation("perception.prompt_set", "reference", "prompt-set"),
 )
-"""Fields whose default differs from the reference code, in the README table's order."""
+"""Fields whose default differs from the reference code, in the README table's order. The
+early-stop guard (``agent.stop_guard_min_score``) and ``agent.stop_skip_unchanged`` are off, the
+reference behaviour, until measured (docs/deviations.md, "Candidate deviations"): one flipped
+joins this list."""
 
 SHARED: dict[str, Any] = {
     "agent.spin_views": 3,
