@@ -8,10 +8,12 @@ Behaviour at the boundary (documented contract):
 - The API key is read from the environment variable ``OpenAIConfig.api_key_env`` when the client is
   first needed. It is passed to the client only: never logged, cached, put in error messages
   (scrubbed) or in the config (which holds the variable's name).
-- Transient failures are retried by the client itself (``max_retries``, ``timeout_s``: about a
-  minute per call at most with the defaults, 20 s x 3 attempts); malformed, HTML and empty bodies
-  are asked for again as often. Whatever still fails surfaces as ``ModelResponseError``, chained,
-  naming the role, the model, the server and the kind of failure (timeout, connection, http N,
+- Transient failures are retried by the client itself (``max_retries``; each request's timeout is
+  ``timeout_s``, or with the pre-flight's ``measured_speed`` one derived from the tokens it may
+  produce, never below ``timeout_s``: ``ChatClient.request_timeout_s``); malformed, HTML and empty
+  bodies are asked for again as often. Whatever still fails surfaces as ``ModelResponseError``,
+  chained, naming the role, the model (and the id the server reported), the server actually used
+  (``base_url``, else ``$OPENAI_BASE_URL``) and the kind of failure (timeout, connection, http N,
   malformed, html, empty, refusal, unreadable).
 - The parser and the room classifier ask for structured outputs (``json_schema``: the parser's
   schema needs at least one target, rooms come from the vocabulary). A 400 reply that names the
@@ -24,13 +26,17 @@ Behaviour at the boundary (documented contract):
 - Parser: a malformed, HTML or empty body (after its retries) goes to the lexical parser;
   malformed JSON in the reply text is repaired (code fences, first ``{...}``), then re-asked once, then the
   lexical parser answers (``ParsedQuestion.source == "fallback"``); a refusal goes straight to the
-  lexical parser. Every other role raises ``ModelResponseError`` on a refusal. An unreadable stop
-  decision means "continue"; an unreadable final answer is returned as ``""`` with the raw reply.
+  lexical parser. Every other role raises ``ModelResponseError`` on a refusal. A stop decision or
+  final answer that the reply's last line does not give is read by a short follow-up, its
+  log-probabilities, ... (``decisions``, ``readable_decisions``); without that, an unreadable stop
+  means "continue" and an unreadable answer is ``""`` with the raw reply.
 - p("yes") comes from the first token's top_logprobs (yes-like vs no-like mass) when the server
   returns them, else from the parsed reply (1.0 / 0.0); ``p_yes_source`` counts which was used.
 - Captioner: the ``caption`` prompt with the view; only on an endpoint with vision.
 - A text-only endpoint (``vision`` false) sends no image: room classification, p("yes"), stop
-  and answer use the ``*_text`` prompts with the views' captions (``captions``).
+  and answer use the ``*_text`` prompts with the views' captions (``captions``); with
+  ``joint_view`` one structured request per view serves the room classifier, target and question
+  relevance (``view``).
 """
 
 from __future__ import annotations
