@@ -71,10 +71,30 @@ def test_questions_without_a_version_keep_their_identity():
 
 def test_bench_generate_writes_the_version_asked_for(tmp_path, capsys):
     out = tmp_path / "b.jsonl"
-    assert main(["bench", "generate", "--houses", "1", "--seed", "3", "--per-house", "2",
-                 "--generator", "1", "--out", str(out), "--quiet"]) == 0
+    generate = ["bench", "generate", "--houses", "1", "--seed", "3", "--per-house", "2", "--out", str(out)]
+    assert main([*generate, "--quiet", "--generator", "1"]) == 0
     assert "house generator 1" in capsys.readouterr().out
     assert all("generator" not in json.loads(line) for line in out.read_text().splitlines())
-    assert main(["bench", "generate", "--houses", "1", "--seed", "3", "--generator", "3",
-                 "--out", str(out), "--quiet"]) != 0
+    assert main([*generate, "--quiet", "--generator", "3"]) != 0
     assert "--generator must be one of 1, 2, got 3" in capsys.readouterr().err
+
+
+def test_eval_runs_a_file_in_the_houses_of_its_version(tmp_path):
+    # House 90 is furnished differently by the two versions, so its navigable area tells them apart.
+    from fasteqa.sim.procedural import HouseConfig, ProceduralSimulator
+
+    cheap = ["--set", "camera.width=160", "--set", "camera.height=120", "--set", "agent.max_steps=1"]
+    for version in (1, 2):
+        bench, run = tmp_path / f"v{version}.jsonl", tmp_path / f"run{version}"
+        write_jsonl(generate_benchmark([90], per_house=1, rng_seed=0, generator_version=version), bench)
+        argv = ["eval", "--benchmark", str(bench), "--out", str(run), "--quiet", "--no-record", *cheap]
+        assert main(argv) == 0
+        (row,) = [json.loads(line) for line in (run / "results.jsonl").read_text().splitlines()]
+        sim = ProceduralSimulator(90, assets="primitive", house=HouseConfig(generator_version=version))
+        assert row["navigable_area_m2"] == pytest.approx(sim.navigable_area_m2)
+        saved = json.loads((run / "config.json").read_text())
+        assert saved["config"]["house"]["generator_version"] == version
+    v1, v2 = (
+        ProceduralSimulator(90, assets="primitive", house=HouseConfig(generator_version=v)) for v in (1, 2)
+    )
+    assert v1.navigable_area_m2 != v2.navigable_area_m2
