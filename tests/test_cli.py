@@ -177,12 +177,13 @@ def test_perception_flag_serves_every_role_or_names_the_ones_it_cannot():
     roles = ("parser", "room_classifier", "question_relevance", "reasoner", "judge")
     assert all(getattr(config.perception, r) == "openai" for r in roles)
     assert config.perception.oracle_roles == ("room_heatmap",)  # chosen explicitly, and reported
-    from fasteqa.perception.base import ROLES
+    from fasteqa.perception.base import ON_DEMAND_ROLES, ROLES
 
     # the captioner is built (and an oracle role) only when a text-only endpoint reads captions
     semantic = resolve("--perception", "semantic").perception
     assert semantic.captioner == "semantic"
-    assert semantic.oracle_roles == tuple(r for r in ROLES if r != "captioner")
+    # ... and the on-demand roles (chooser, detector) only for a policy that calls them
+    assert semantic.oracle_roles == tuple(r for r in ROLES if r not in ("captioner", *ON_DEMAND_ROLES))
 
 
 def test_parse_prints_targets_rooms_and_type(capsys):
@@ -303,9 +304,10 @@ def test_demo_small_with_the_oracle(tmp_path, capsys):
     assert "lexical match" in text and "LLM-Match" not in text
     assert "LLM-Match" not in (out / "report.html").read_text()
     # On the semantic backend: an oracle run, said in every place a number is reported.
-    from fasteqa.perception.base import ROLES
+    from fasteqa.perception.base import ON_DEMAND_ROLES, ROLES
 
-    roles = [r for r in ROLES if r != "captioner"]  # no role reads captions: no captioner
+    # No role reads captions: no captioner; fast-eqa calls neither chooser nor detector.
+    roles = [r for r in ROLES if r not in ("captioner", *ON_DEMAND_ROLES)]
     assert all(r["oracle_roles"] == roles for r in rows)
     assert json.loads((out / "summary.json").read_text())["oracle_roles"] == roles
     assert json.loads((out / "config.json").read_text())["oracle_roles"] == roles

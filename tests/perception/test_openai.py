@@ -486,7 +486,7 @@ def test_backend_passes_the_conformance_checker(server):
     )
     server.default = lambda body: Reply(content, top_logprobs={"Yes": 0.7, "No": 0.3})
     b = make(server)
-    roles = ("parser", "captioner", "room_classifier", "question_relevance", "reasoner", "judge")
+    roles = ("parser", "captioner", "room_classifier", "question_relevance", "reasoner", "judge", "chooser")
     assert check_perception(b) == roles
     assert b.p_yes_source["logprobs"] > 0 and not b.fallbacks
 
