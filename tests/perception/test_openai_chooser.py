@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -140,3 +141,25 @@ def test_the_chooser_conforms(server):
     )
     backend = OpenAIBackend(OpenAIConfig(model="fake-vlm", base_url=server.url, api_key_env=KEY_ENV))
     assert check_perception(backend, ["chooser"]) == ("chooser",)
+
+
+def test_label_probabilities_are_read_at_the_label_token_of_a_json_reply():
+    from fasteqa.perception.shared.choices import label_probabilities, make_choice, read_label
+
+    # {"label": "B"} as a tokenizer splits it: the label is the fifth token.
+    tokens = (
+        (('{"', -0.01),),
+        (("label", -0.01),),
+        (('":', -0.01),),
+        ((' "', -0.01),),
+        (("B", math.log(0.6)), ("A", math.log(0.3)), ("C", math.log(0.05)), ("b", math.log(0.05))),
+    )
+    probs = label_probabilities(tokens, ["A", "B", "C"])
+    assert probs == pytest.approx((0.3 / 0.95, 0.6 / 0.95, 0.05 / 0.95))
+    assert label_probabilities(None, ["A", "B"]) is None and label_probabilities(tokens[:4], ["A"]) is None
+    assert read_label({"label": "Option C"}, "", ["A", "B", "C"]) == "C"
+    assert read_label(None, "I pick (B), then A.", ["A", "B", "C"]) == "B"
+    assert read_label(None, "Neither.", ["A", "B"]) is None
+    # A reply that names no label but has probabilities: the most probable option.
+    assert make_choice(["A", "B", "C"], None, probs).index == 1
+    assert make_choice(["A", "B", "C"], "C", probs).ranking == (2, 1, 0)
