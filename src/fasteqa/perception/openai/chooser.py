@@ -13,6 +13,10 @@ One request per choice, accounted under the role ``chooser``:
   ranking holds the choice only;
 - a reply whose label cannot be read gives ``Choice(None)`` with the reply as its answer (counted
   as the fallback ``unread_choice``); a refusal raises ``ModelResponseError``.
+
+``max_images_per_request`` drops no image of a choice (each option's image is what it is chosen
+by): a caller keeps its options within the server's limit (3D-Mem: one ego view, the kept
+snapshots and the frontiers).
 """
 
 from __future__ import annotations
