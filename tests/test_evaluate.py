@@ -266,14 +266,18 @@ class FakePerceptionConfig:
 
 @dataclass(frozen=True)
 class FakeConfig:
-    """TEST DOUBLE of FastEQAConfig: what the runner uses of it (seed, perception.judge, to_dict,
-    pickling)."""
+    """TEST DOUBLE of FastEQAConfig: what the runner uses of it (seed, perception.judge,
+    oracle_roles, to_dict, pickling)."""
 
     policy: str = "blind"
     seed: int = 0
     trial_start_jitter_m: float = 0.25
     trial_start_jitter_deg: float = 30.0
     perception: FakePerceptionConfig = FakePerceptionConfig()
+
+    @property
+    def oracle_roles(self) -> tuple[str, ...]:
+        return self.perception.oracle_roles
 
     def to_dict(self) -> dict:
         return {"policy": self.policy, "seed": self.seed}

@@ -73,15 +73,27 @@ def test_a_slow_server_times_out_at_the_configured_value_and_not_with_a_derived_
     assert derived.chat("reasoner", [{"role": "user", "content": "hi"}], max_tokens=20).text == "slow"
 
 
+def test_a_probe_that_times_out_keeps_the_check_figures(server):
+    from fasteqa.perception.openai.speed import measure_speed
+
+    server.push(Reply("1"), Reply("1 2 3", sleep_s=1.0))
+    quick, patient = ChatClient(settings(server, timeout_s=5.0)), ChatClient(settings(server))
+    speed, reply = measure_speed(quick, patient)
+    assert reply.text == "1" and speed["latency_s"] == speed["s_per_token"] > 0
+
+
 def test_speed_from_llama_cpp_timings_or_from_the_wall_time():
     s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=LLAMA_TIMINGS), wall_s=2.0)
     assert s == {"latency_s": 0.25, "s_per_token": 0.1, "prompt_s_per_token": 0.005}
     s = speed_from(ChatReply("1 2 3", completion_tokens=8), wall_s=2.0)  # any other server: whole wall time
     assert s == {"latency_s": 2.0, "s_per_token": 0.25, "prompt_s_per_token": 0.03125}
+    s = speed_from(ChatReply("1 2 3", completion_tokens=9), wall_s=2.0, first_s=0.4)  # after the check
+    assert s == {"latency_s": 0.4, "s_per_token": 0.2, "prompt_s_per_token": 0.025}
 
 
 def test_preflight_measures_prints_and_the_episodes_get_the_figures(server):
     server.served_model = "qwen2.5-coder-1.5b-instruct-q4_k_m"
+    server.push(Reply("1", completion_tokens=1))
     server.push(Reply("1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16", completion_tokens=16, timings=LLAMA_TIMINGS))
     cfg = FastEQAConfig().with_overrides(
         {
@@ -92,18 +104,19 @@ def test_preflight_measures_prints_and_the_episodes_get_the_figures(server):
             "perception.openai.api_key_env": KEY_ENV,
         }
     )
-    (check,) = preflight(cfg)
-    body = server.requests[0].body
-    assert body["max_tokens"] == 16 and "Count from 1 to 20" in body["messages"][0]["content"]
-    assert {"parser", "reasoner"} <= set(check.roles) and check.speed["s_per_token"] == 0.1
-    line = check.line
+    (measured,) = preflight(cfg)
+    check, probe = (r.body for r in server.requests)
+    assert check["max_tokens"] == 1 and probe["max_tokens"] == 16  # a dead server fails the check fast
+    assert "Count from 1 to 20" in probe["messages"][0]["content"]
+    assert {"parser", "reasoner"} <= set(measured.roles) and measured.speed["s_per_token"] == 0.1
+    line = measured.line
     assert server.url in line and "served as 'qwen2.5-coder-1.5b-instruct-q4_k_m'" in line
     assert "10.0 tokens/s" in line and "reasoner" in line and "parser" in line
     # 2 x (latency (0: the fake answers faster than its timings say) + 1000 prompt tokens x 5 ms
     # + 512 x 100 ms) = 112.4 s
     assert "latency 0.00 s" in line and "reasoner 112.4 s" in line
-    episodes = with_measured_speed(cfg, [check])
-    assert episodes.perception.openai.measured_speed == check.speed
+    episodes = with_measured_speed(cfg, [measured])
+    assert episodes.perception.openai.measured_speed == measured.speed
     assert cfg.perception.openai.measured_speed == {}  # config.json keeps what was configured
 
 

@@ -77,7 +77,7 @@ def test_preflight_checks_each_endpoint(servers):
     with pytest.raises(ModelResponseError, match=r"\(judge\)") as e:
         preflight(cfg)
     assert judge.url in str(e.value)
-    assert len(local.requests) == 1  # the shared endpoint answered its own check
+    assert len(local.requests) == 2  # the shared endpoint answered its own check and speed probe
 
 
 def test_bad_overrides_are_config_errors():

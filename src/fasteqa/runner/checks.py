@@ -78,8 +78,8 @@ class EndpointCheck:
 
 def preflight(config: Any) -> list[EndpointCheck]:
     """Check every model endpoint ``config`` uses before the first episode: the key variable is
-    set (for the OpenAI API) and the server answers one short request, which also measures its
-    latency and generation rate (``perception.openai.speed``). Raises ``ModelResponseError`` (one
+    set (for the OpenAI API) and the server answers a one-token request; one short request more
+    measures its latency and generation rate (``perception.openai.speed``). Raises ``ModelResponseError`` (one
     line naming the roles, the model and the server) otherwise. Returns one ``EndpointCheck``
     per endpoint (``with_measured_speed`` gives the episodes those figures)."""
     perception = getattr(config, "perception", None)
@@ -123,7 +123,7 @@ def with_measured_speed(config: Any, checks: list[EndpointCheck]) -> Any:
 
 def _preflight_endpoint(settings: Any, roles: list[str]) -> EndpointCheck:
     from fasteqa.perception.openai.chat import OPENAI_API_URL, ChatClient, resolved_base_url
-    from fasteqa.perception.openai.speed import measure_speed, speed_line
+    from fasteqa.perception.openai.speed import PROBE_TIMEOUT_S, measure_speed, speed_line
 
     names = ", ".join(roles)
     if resolved_base_url(settings.base_url) == OPENAI_API_URL and not os.environ.get(settings.api_key_env):
@@ -135,9 +135,9 @@ def _preflight_endpoint(settings: Any, roles: list[str]) -> EndpointCheck:
         settings, timeout_s=min(settings.timeout_s, 15.0), max_retries=min(settings.max_retries, 1),
         derive_timeouts=False,
     )
-    client = ChatClient(quick)
+    patient = dc.replace(quick, timeout_s=max(settings.timeout_s, PROBE_TIMEOUT_S), max_retries=0)
     try:
-        speed, reply = measure_speed(client)
+        speed, reply = measure_speed(ChatClient(quick), ChatClient(patient))
     except ModelResponseError as e:
         raise ModelResponseError(
             f"pre-flight check failed for the openai backend ({names}): {e}",

@@ -1,13 +1,13 @@
 """How fast an endpoint answers, measured once by the pre-flight, and the per-role timeouts
 derived from it (``OpenAIConfig.derive_timeouts``).
 
-One short request (count to twenty, at most ``PROBE_TOKENS`` tokens) gives the figures: from
-llama.cpp's ``timings`` when the server sends them (time per generated and per prompt token, the
-rest of the wall time as latency); from any other server the wall time alone, taken whole as the
-latency and spread over the generated tokens as their rate (an overestimate on purpose: a
-timeout is better too long than too short), with prompt tokens costing an eighth of a generated
-one. A request's timeout is then ``timeout_margin`` x its expected time, never below
-``timeout_s`` (``ChatClient.request_timeout_s``).
+The pre-flight's check (one token, a short timeout: a dead server fails fast) is followed by one
+short request (count to twenty, at most ``PROBE_TOKENS`` tokens, a generous timeout). From
+llama.cpp's ``timings``, when the server sends them: the time per generated and per prompt token,
+the rest of the wall time as latency. From any other server: the check's wall time as the
+latency, the probe's extra time per extra token as the rate, and prompt tokens at an eighth of a
+generated one (a timeout is better too long than too short). A request's timeout is then
+``timeout_margin`` x its expected time, never below ``timeout_s`` (``ChatClient.request_timeout_s``).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
+from fasteqa.errors import ModelResponseError
 from fasteqa.perception.openai.chat import ChatClient, ChatReply
 from fasteqa.perception.openai.config import OpenAIConfig
 from fasteqa.perception.openai.view import view_max_tokens
@@ -27,17 +28,29 @@ YES_NO_TOKENS = 2
 """What a p("yes") request may produce (``OpenAIBackend.yes_probability``)."""
 
 
-def measure_speed(client: ChatClient) -> tuple[dict[str, float], ChatReply]:
-    """The endpoint's ``measured_speed`` {latency_s, s_per_token, prompt_s_per_token} from one
-    short request (module docstring), and its reply. Raises what ``ChatClient.chat`` raises."""
+def measure_speed(check: ChatClient, probe: ChatClient) -> tuple[dict[str, float], ChatReply]:
+    """The endpoint's ``measured_speed`` {latency_s, s_per_token, prompt_s_per_token}: the check
+    request through ``check`` (one token), then the probe through ``probe`` (module docstring);
+    and the last reply. A probe that times out leaves the check's figures alone (its wall time as
+    the latency and as the time per token). Raises what ``ChatClient.chat`` raises."""
+    messages = [{"role": "user", "content": PROBE_PROMPT}]
     t0 = time.perf_counter()
-    reply = client.chat("preflight", [{"role": "user", "content": PROBE_PROMPT}], max_tokens=PROBE_TOKENS)
-    wall_s = time.perf_counter() - t0
-    return speed_from(reply, wall_s), reply
+    first = check.chat("preflight", messages, max_tokens=1)
+    first_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    try:
+        reply = probe.chat("preflight", messages, max_tokens=PROBE_TOKENS)
+    except ModelResponseError as e:
+        if e.kind != "timeout":
+            raise
+        t = round(first_s, 4)
+        return {"latency_s": t, "s_per_token": t, "prompt_s_per_token": round(t / 8, 6)}, first
+    return speed_from(reply, time.perf_counter() - t0, first_s), reply
 
 
-def speed_from(reply: ChatReply, wall_s: float) -> dict[str, float]:
-    """The speed figures of one reply that took ``wall_s`` seconds (module docstring)."""
+def speed_from(reply: ChatReply, wall_s: float, first_s: float | None = None) -> dict[str, float]:
+    """The speed figures of one reply that took ``wall_s`` seconds, after a one-token request
+    that took ``first_s`` (module docstring)."""
     t = reply.timings or {}
     per_token_ms, prompt_ms = t.get("predicted_per_token_ms"), t.get("prompt_per_token_ms")
     if isinstance(per_token_ms, (int, float)) and per_token_ms > 0:
@@ -49,12 +62,19 @@ def speed_from(reply: ChatReply, wall_s: float) -> dict[str, float]:
             "prompt_s_per_token": round(prompt, 6),
         }
     n = reply.completion_tokens if reply.completion_tokens > 0 else PROBE_TOKENS
-    per_token = wall_s / n
+    if first_s is not None and n > 1 and wall_s > first_s:
+        latency, per_token = first_s, (wall_s - first_s) / (n - 1)
+    else:
+        latency, per_token = wall_s, wall_s / n
     return {
-        "latency_s": round(wall_s, 4),
+        "latency_s": round(latency, 4),
         "s_per_token": round(per_token, 5),
         "prompt_s_per_token": round(per_token / 8.0, 6),
     }
+
+
+PROBE_TIMEOUT_S = 120.0
+"""At least this long for the probe (the server answered the check already)."""
 
 
 def role_max_tokens(settings: OpenAIConfig, role: str) -> int:
