@@ -88,8 +88,9 @@ def build_policy(config: FastEQAConfig, perception: Any) -> Any:
 
 def check_policy(policy: object) -> None:
     """Raise ``ConfigError`` naming what ``policy`` lacks of ``fasteqa.agent.policy.Policy``: a
-    ``name`` (str), ``explores`` (bool) and the methods ``reset``, ``observe``, ``decide`` and
-    ``spin_view`` (``BasePolicy`` has no-op defaults for all but ``decide``). A policy with a
+    ``name`` (str), ``explores`` and ``senses`` (bool) and the methods ``reset``, ``observe``,
+    ``decide``, ``spin_view``, ``looks`` and ``own_answer`` (``BasePolicy`` has no-op defaults for
+    all but ``decide``). A policy with a
     ``FastEQAPolicy`` (or one wrapping it as ``base``) has its frontier strategy checked too
     (``fasteqa.agent.exploration.check_strategy``)."""
     from fasteqa.agent.exploration import check_strategy
@@ -97,7 +98,7 @@ def check_policy(policy: object) -> None:
 
     kind = type(policy).__name__
     missing = missing_members(
-        policy, [("name", str), ("explores", bool), *((m, None) for m in POLICY_MEMBERS)]
+        policy, [("name", str), ("explores", bool), ("senses", bool), *((m, None) for m in POLICY_MEMBERS)]
     )
     if missing:
         raise ConfigError(
@@ -126,6 +127,19 @@ register_policy(
     "fine-eqa",
     "fasteqa.agent.peers.fine_eqa:build_fine_eqa",
     "Fine-EQA: Explore-EQA + target regions and goal points, a stop on the current view (peer)",
+)
+register_policy(
+    "3d-mem",
+    "fasteqa.agent.peers.three_d_mem:build_three_d_mem",
+    "3D-Mem: snapshot memory, Snapshot-or-Frontier choice through the chooser (peer)",
+    senses_views=False,  # its own perception: the detector and the chooser
+    calls=("chooser", "detector"),
+)
+# 3D-Mem's budget is 50 steps whatever the house (the factor only keeps the area formula above it),
+# each step at most 1 m; its first step's seven views replace the spin.
+register_preset(
+    "3d-mem", "3D-Mem peer (Yang et al. 2025): snapshots + Snapshot-or-Frontier choice", policy="3d-mem",
+    **{"agent.max_steps": 50, "agent.budget_factor": 1000.0, "agent.max_step_m": 1.0, "agent.spin_views": 0},
 )
 
 BUDGET_SWEEP = (1.5, 2.0)
