@@ -90,37 +90,6 @@ def test_astar_on_a_hand_made_grid():
     diag[0, 1] = diag[1, 0] = False
     diag[1, 2] = diag[2, 1] = False
     assert len(astar(diag, diag, 1.0, (0, 0), (1, 1))) == 0
-    assert astar(diag, diag, 1.0, (0, 0), (1, 1), cut_corners=True).tolist() == [[0, 0], [1, 1]]
-
-
-def test_a_reachable_goal_behind_a_corner_pinch_has_a_path(K):
-    """The reachable island is 8-connected, so a part of it that touches the rest only at a cell
-    corner is reachable; ``plan`` finds it a path (it used to return None, and the goals there
-    were given up while the map still called them reachable: house 180 of the reference preset
-    ended "explored" with 77 % of its floor seen)."""
-    import dataclasses
-
-    scene = grid_house(1, 1, room_size_m=4.0, furniture=False, seed=5)
-    mapper = Mapper(scene.bounds)
-    explore(mapper, scene, [(2.0, 2.0)], K)
-    maps = mapper.maps
-    a, b = mapper.to_cell((1.0, 2.0)), mapper.to_cell((3.0, 2.0))
-    pinched = np.zeros_like(maps.reachable)
-    pinched[a[0] : a[0] + 5, a[1] - 3 : a[1] + 4] = True  # left block: columns a .. a+4
-    pinched[a[0] + 6 : b[0] + 1, a[1] - 3 : a[1] + 4] = True  # right block, one column apart
-    pinched[a[0] + 5, :] = False
-    pinched[a[0] + 4, a[1] + 4] = pinched[a[0] + 6, a[1] + 4] = False
-    # The two blocks touch only through the corner cells (a+4, a1+3) -- (a+5, a1+4) -- (a+6, a1+3).
-    pinched[a[0] + 5, a[1] + 4] = True
-    mapper._maps = dataclasses.replace(maps, reachable=pinched, safe=pinched)
-    path = mapper.plan(mapper.to_world(a), mapper.to_world(b))
-    assert path is not None
-    assert math.dist(path.waypoints_xy[-1], mapper.to_world(b)) < 0.2
-    cells = [mapper.to_cell(tuple(p)) for p in path.waypoints_xy]
-    assert all(pinched[c] for c in cells)
-    # Off the island there is still no path.
-    pinched[a[0] + 5, a[1] + 4] = False
-    assert mapper.plan(mapper.to_world(a), mapper.to_world(b)) is None
 
 
 def test_unsafe_cells_are_avoided_when_possible():

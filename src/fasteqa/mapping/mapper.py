@@ -370,12 +370,7 @@ class Mapper:
         cells = self._plan_in(box, start, goal)
         full = self._window(1)
         if len(cells) == 0 and full is not None and full != box:
-            box = union_box(full, box)
-            cells = self._plan_in(box, start, goal)
-        if len(cells) == 0 and self.maps.reachable[goal]:
-            # The reachable island is 8-connected: a part of it that touches the rest only at a
-            # cell corner is reachable but has no path without corner cuts.
-            cells = self._plan_in(box, start, goal, cut_corners=True)
+            cells = self._plan_in(union_box(full, box), start, goal)
         if len(cells) == 0:
             return None
         pts = np.array([self.to_world((int(i), int(j))) for i, j in cells], dtype=np.float64)
@@ -384,13 +379,13 @@ class Mapper:
         length = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
         return PlannedPath(pts, length)
 
-    def _plan_in(self, box, start, goal, cut_corners: bool = False) -> np.ndarray:
+    def _plan_in(self, box, start, goal) -> np.ndarray:
         i0, i1, j0, j1 = box
         m = self.maps
         passable = m.reachable[i0:i1, j0:j1]
         safe = m.safe[i0:i1, j0:j1]
         cells = astar(passable, safe, self.config.unsafe_cost, (start[0] - i0, start[1] - j0),
-                      (goal[0] - i0, goal[1] - j0), cut_corners)
+                      (goal[0] - i0, goal[1] - j0))
         if len(cells) == 0:
             return cells
         return simplify(cells, passable, safe) + np.array([i0, j0])

@@ -86,7 +86,7 @@ def _trace_back(parent, s, t, ny):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _astar_kernel(passable, safe, unsafe_cost, start, goal, cut_corners):  # pragma: no cover - compiled
+def _astar_kernel(passable, safe, unsafe_cost, start, goal):  # pragma: no cover - compiled
     """Cell path (N, 2) int64 from start to goal (empty when unreachable)."""
     nx, ny = passable.shape
     n = nx * ny
@@ -120,7 +120,7 @@ def _astar_kernel(passable, safe, unsafe_cost, start, goal, cut_corners):  # pra
                 continue
             step = 1.0
             if d >= 4:
-                if not cut_corners and (not passable[ci, nj] or not passable[ni, cj]):
+                if not passable[ci, nj] or not passable[ni, cj]:
                     continue
                 step = _SQRT2
             if not safe[ni, nj]:
@@ -174,14 +174,12 @@ def _simplify_kernel(cells, mask):  # pragma: no cover - compiled
 
 
 def astar(passable: np.ndarray, safe: np.ndarray, unsafe_cost: float, start: tuple[int, int],
-          goal: tuple[int, int], cut_corners: bool = False) -> np.ndarray:
-    """Cell path (N, 2) int64 from ``start`` to ``goal`` on ``passable`` (empty if none). A diagonal
-    step needs both cells beside it passable unless ``cut_corners``: then two passable cells that
-    touch only at a corner connect too, as they do in ``ndimage.label`` with 8-connectivity."""
+          goal: tuple[int, int]) -> np.ndarray:
+    """Cell path (N, 2) int64 from ``start`` to ``goal`` on ``passable`` (empty if none)."""
     if not (passable[start] and passable[goal]):
         return np.zeros((0, 2), dtype=np.int64)
     return _astar_kernel(np.ascontiguousarray(passable), np.ascontiguousarray(safe), float(unsafe_cost),
-                         np.asarray(start, dtype=np.int64), np.asarray(goal, dtype=np.int64), bool(cut_corners))
+                         np.asarray(start, dtype=np.int64), np.asarray(goal, dtype=np.int64))
 
 
 def simplify(cells: np.ndarray, passable: np.ndarray, safe: np.ndarray) -> np.ndarray:
