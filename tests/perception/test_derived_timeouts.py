@@ -85,6 +85,9 @@ def test_a_probe_that_times_out_keeps_the_check_figures(server):
 def test_speed_from_llama_cpp_timings_or_from_the_wall_time():
     s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=LLAMA_TIMINGS), wall_s=2.0)
     assert s == {"latency_s": 0.25, "s_per_token": 0.1, "prompt_s_per_token": 0.005}
+    cached = {**LLAMA_TIMINGS, "prompt_n": 1, "prompt_ms": 6000.0, "prompt_per_token_ms": 6000.0}
+    s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=cached), wall_s=8.0)
+    assert s["prompt_s_per_token"] == 0.0125  # one prompt token (the rest cached): an eighth of a token
     s = speed_from(ChatReply("1 2 3", completion_tokens=8), wall_s=2.0)  # any other server: whole wall time
     assert s == {"latency_s": 2.0, "s_per_token": 0.25, "prompt_s_per_token": 0.03125}
     s = speed_from(ChatReply("1 2 3", completion_tokens=9), wall_s=2.0, first_s=0.4)  # after the check

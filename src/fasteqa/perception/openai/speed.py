@@ -21,7 +21,11 @@ from fasteqa.perception.openai.config import OpenAIConfig
 from fasteqa.perception.openai.view import view_max_tokens
 
 PROBE_TOKENS = 16
+CHECK_PROMPT = "Reply with the word OK."
 PROBE_PROMPT = "Count from 1 to 20, separated by spaces. Reply with the numbers only."
+"""Another prompt than the check's, so that the server's prompt cache does not hide its prompt time."""
+MIN_PROMPT_TOKENS = 8
+"""llama.cpp's time per prompt token is trusted only when it processed at least this many."""
 NOMINAL_PROMPT_CHARS = 3500
 """The prompt size (about 1,000 tokens) at which the pre-flight line states each role's timeout."""
 YES_NO_TOKENS = 2
@@ -33,13 +37,12 @@ def measure_speed(check: ChatClient, probe: ChatClient) -> tuple[dict[str, float
     request through ``check`` (one token), then the probe through ``probe`` (module docstring);
     and the last reply. A probe that times out leaves the check's figures alone (its wall time as
     the latency and as the time per token). Raises what ``ChatClient.chat`` raises."""
-    messages = [{"role": "user", "content": PROBE_PROMPT}]
     t0 = time.perf_counter()
-    first = check.chat("preflight", messages, max_tokens=1)
+    first = check.chat("preflight", [{"role": "user", "content": CHECK_PROMPT}], max_tokens=1)
     first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
-        reply = probe.chat("preflight", messages, max_tokens=PROBE_TOKENS)
+        reply = probe.chat("preflight", [{"role": "user", "content": PROBE_PROMPT}], max_tokens=PROBE_TOKENS)
     except ModelResponseError as e:
         if e.kind != "timeout":
             raise
@@ -55,7 +58,8 @@ def speed_from(reply: ChatReply, wall_s: float, first_s: float | None = None) ->
     per_token_ms, prompt_ms = t.get("predicted_per_token_ms"), t.get("prompt_per_token_ms")
     if isinstance(per_token_ms, (int, float)) and per_token_ms > 0:
         busy_s = (float(t.get("prompt_ms") or 0.0) + float(t.get("predicted_ms") or 0.0)) / 1000.0
-        prompt = float(prompt_ms) / 1000.0 if isinstance(prompt_ms, (int, float)) else per_token_ms / 8000.0
+        counted = isinstance(prompt_ms, (int, float)) and float(t.get("prompt_n") or 0) >= MIN_PROMPT_TOKENS
+        prompt = float(prompt_ms) / 1000.0 if counted else per_token_ms / 8000.0
         return {
             "latency_s": round(max(wall_s - busy_s, 0.0), 4),
             "s_per_token": round(per_token_ms / 1000.0, 5),
