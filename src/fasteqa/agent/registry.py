@@ -122,11 +122,13 @@ register_policy(
     "explore-eqa",
     "fasteqa.agent.peers.explore_eqa:build_explore_eqa",
     "Explore-EQA: frontiers sampled by a semantic value map, confidence stopping (baseline)",
+    calls=("chooser",),  # the letters of its prompt points (agent.explore_eqa.values)
 )
 register_policy(
     "fine-eqa",
     "fasteqa.agent.peers.fine_eqa:build_fine_eqa",
     "Fine-EQA: Explore-EQA + target regions and goal points, a stop on the current view (peer)",
+    calls=("chooser",),
 )
 register_policy(
     "3d-mem",

@@ -41,6 +41,11 @@ class PromptPointsConfig:
     """Radius of the drawn disc (Explore-EQA: 18 px); points nearer the border are left out."""
     occlusion_tolerance_m: float = 0.3
     """A point whose pixel shows something this much nearer than the point is hidden: left out."""
+    free_space_points: bool = False
+    """A view showing fewer than ``min_points`` frontier directions is filled up to ``min_points``
+    with reachable floor it shows (Explore-EQA takes its points from the free space in view).
+    Off: on 20 tuning questions (seeds 31500-31509) it answered one question fewer with both
+    explore-eqa and fine-eqa (ORACLE)."""
     gsv_temperature: float = 0.5
     """GSV = exp(p_yes / this) / ``gsv_factor`` (Explore-EQA's gsv_T)."""
     gsv_factor: float = 3.0

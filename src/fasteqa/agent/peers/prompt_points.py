@@ -10,7 +10,9 @@ Per view:
    hidden (the depth at its pixel is not nearer than the point). It is kept when it lies
    ``min_separation_m`` from the points kept before it (and its disc does not overlap theirs); at
    most ``max_points``, lettered A, B, ... from left to right. Only directions the agent can walk
-   get a letter.
+   get a letter. With ``free_space_points``, a view that shows fewer than ``min_points`` frontier
+   directions is filled up to ``min_points`` with reachable floor it shows (1 to 3 m away,
+   farthest first), as Explore-EQA takes its points from the free space in view.
 2. **LSV** (local semantic value): the letters are drawn on the view (``drawing.draw_points``) and
    the ``chooser`` role picks the direction to explore for the question; its probabilities (one-hot
    on its pick when the backend has none) times n / ``max_points``.
@@ -54,8 +56,9 @@ class PromptPoint:
     xy: tuple[float, float]
     pixel: tuple[int, int]
     """(u, v) in the view, pixels."""
-    frontier_xy: tuple[float, float]
-    """The frontier cell (of the cluster, the one in view nearest its centre) the point leads to."""
+    frontier_xy: tuple[float, float] | None
+    """The frontier cell (of the cluster, the one in view nearest its centre) the point leads to;
+    None for a point on free floor (``free_space_points``)."""
     depth_m: float
     """Its z-depth in the camera frame, metres."""
 
@@ -99,6 +102,15 @@ def find_prompt_points(
         if any(math.hypot(u - k[1][0], v - k[1][1]) < 2 * r for k in kept):  # the discs would overlap
             continue
         kept.append((xy, (u, v), goal, depth_m))
+    if config.free_space_points and len(kept) < config.min_points:
+        for xy, px, depth_m in _free_floor_in_view(mapper, obs, here_xy, floor_z, config):
+            if len(kept) >= config.min_points:
+                break
+            if any(math.dist(xy, k[0]) < config.min_separation_m for k in kept):
+                continue
+            if any(math.hypot(px[0] - k[1][0], px[1] - k[1][1]) < 2 * r for k in kept):
+                continue
+            kept.append((xy, px, None, depth_m))
     kept.sort(key=lambda k: k[1][0])
     return [PromptPoint(LETTERS[i], xy, px, f, d) for i, (xy, px, f, d) in enumerate(kept)]
 
@@ -172,6 +184,30 @@ def _farthest_visible(
             continue
         return (float(end[0]), float(end[1])), (u, v), uvz[2]
     return None
+
+
+def _free_floor_in_view(mapper: Mapper, obs: Observation, here_xy: tuple[float, float], floor_z: float,
+                        config: PromptPointsConfig) -> list[tuple[tuple[float, float], tuple[int, int], float]]:  # fmt: skip
+    """Reachable floor cells the view shows, between ``min_distance_m`` and ``max_distance_m``
+    from the agent, farthest first (every other cell): (xy, (u, v), z-depth)."""
+    maps = mapper.maps
+    ci, cj = mapper.to_cell(here_xy)
+    n = int(math.ceil(config.max_distance_m / maps.voxel_size_m))
+    i0, j0 = max(0, ci - n), max(0, cj - n)
+    window = maps.reachable[i0 : ci + n + 1 : 2, j0 : cj + n + 1 : 2]
+    cells = np.argwhere(window) * 2 + np.array([i0, j0])
+    if len(cells) == 0:
+        return []
+    xy = np.asarray(maps.origin) + (cells + 0.5) * maps.voxel_size_m
+    d = np.hypot(*(xy - np.asarray(here_xy)).T)
+    near = (d >= max(config.min_distance_m, 1.0)) & (d <= config.max_distance_m)
+    xy, d = xy[near], d[near]
+    pixels, depth = _project_many(xy, floor_z, obs)
+    shown = _visible(pixels, depth, obs, config)
+    order = np.argsort(-d[shown], kind="stable")
+    xy, pixels, depth = xy[shown][order], pixels[shown][order], depth[shown][order]
+    return [((float(a), float(b)), (int(round(u)), int(round(v))), float(z))
+            for (a, b), (u, v), z in zip(xy, pixels, depth, strict=True)]  # fmt: skip
 
 
 def disc_cells(mapper: Mapper, xy: tuple[float, float], radius_m: float) -> np.ndarray:
