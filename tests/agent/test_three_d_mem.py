@@ -181,3 +181,23 @@ def test_the_oracle_episode_runs_and_answers(sim):
     result = run(sim)
     assert result.answer.answer in "ABCD" and result.answer_source in ("policy", "blind")
     assert result.views >= 7 and len(result.memory) == 0
+
+
+def test_the_preset_runs_end_to_end_and_its_rows_say_what_a_step_was(tmp_path):
+    from fasteqa.bench.procedural.generator import generate_benchmark, write_jsonl
+    from fasteqa.cli import main
+    from fasteqa.rundir import read_results
+
+    bench = tmp_path / "b.jsonl"
+    write_jsonl(generate_benchmark([3], per_house=2, rng_seed=0), bench)
+    out = tmp_path / "run"
+    cheap = ["--set", "camera.width=160", "--set", "camera.height=120", "--set", "agent.max_steps=3"]
+    argv = ["eval", "--benchmark", str(bench), "--out", str(out), "--preset", "3d-mem", "--quiet", *cheap]
+    assert main(argv) == 0
+    rows = read_results(out / "results.jsonl")
+    assert [r["error"] for r in rows] == [None, None]
+    for r in rows:
+        assert r["views"] >= 7 and r["glimpses"] >= 0 and r["answer_source"] in ("policy", "blind")
+        assert r["steps"] <= 3 and r["model_calls"]["detector"] >= 7
+        assert {"chooser", "detector"} <= set(r["oracle_roles"])  # the semantic backend reads the labels
+        assert not {"room_classifier", "target_relevance", "question_relevance"} & set(r["oracle_roles"])

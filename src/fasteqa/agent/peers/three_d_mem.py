@@ -16,8 +16,9 @@ detector on 3 views (7 on the first step).
 
 **Answers.** Multiple choice goes through the letter adapter (``letters.letter_of``) on the
 chooser's text; when it names no option, or the text mentions a snapshot (the prompt forbids that
-in an answer: it is a reason, as the oracle chooser gives), the reasoner answers from the chosen
-snapshot's image (one ``answer`` call, said in the reasoning). An episode that never chose a snapshot is answered blind by the loop (the reasoner
+in an answer: it is a reason, as the oracle chooser gives), the reasoner answers from the images
+the choice was made on (ego view, snapshots, glimpses; one ``answer`` call, said in the
+reasoning). An episode that never chose a snapshot is answered blind by the loop (the reasoner
 with no view; the row's ``answer_source`` is "blind"), never dropped.
 
 **Differs from the original:** oracle or learned instances instead of YOLO-World + SAM + CLIP (no
@@ -217,7 +218,8 @@ class ThreeDMemPolicy(BasePolicy):
         if choice.index is not None and choice.index >= len(frontiers):
             snapshot = snapshots[choice.index - len(frontiers)][0]
             self._target = (snapshot, self._snapshot_goal(ctx, snapshot))
-            self._answer = self._answer_of(ctx, choice, snapshot, options[choice.index].label)
+            shown = [ctx.obs, *(o.view for o in options if o.view is not None)]
+            self._answer = self._answer_of(ctx, choice, snapshot, options[choice.index].label, shown)
             return self._to_snapshot(ctx)
         for i in order if choice.index is not None else range(len(frontiers)):
             if i >= len(frontiers):
@@ -258,10 +260,13 @@ class ThreeDMemPolicy(BasePolicy):
             return Action(ActionKind.MOVE, SNAPSHOT_STEP, end, legs_xy=np.array([end]), note="straight on")
         return move_along(path, self.agent.max_step_m, SNAPSHOT_STEP, note="to the chosen snapshot")
 
-    def _answer_of(self, ctx: StepContext, choice: Choice, snapshot: Snapshot, label: str) -> AnswerResult:
+    def _answer_of(self, ctx: StepContext, choice: Choice, snapshot: Snapshot, label: str,
+                   shown: Sequence[Observation]) -> AnswerResult:  # fmt: skip
         """The answer given with the snapshot (a letter through the adapter for multiple choice);
-        the reasoner's from the snapshot image when the text gives none. A text that mentions a
-        snapshot breaks the prompt's rule: it is the chooser's reason, not an answer."""
+        when the text gives none, the reasoner's from the images the choice was made on (the ego
+        view, the snapshots and glimpses shown, the chosen one first), as the original writes its
+        answer seeing them all. A text that mentions a snapshot breaks the prompt's rule: it is
+        the chooser's reason, not an answer."""
         text = choice.answer.strip()
         if "snapshot" in text.lower():
             pass
@@ -271,12 +276,13 @@ class ThreeDMemPolicy(BasePolicy):
                 return AnswerResult(letter, reasoning=f"{label}: {text}", raw=text)
         elif text:
             return AnswerResult(text, reasoning=f"{label}: {text}", raw=text)
-        view = self.frame_views[snapshot.frame]
+        chosen = self.frame_views[snapshot.frame]
+        views = [chosen, *(v for v in shown if v is not chosen)]
+        items = [MemoryItem(0, k, v, 1.0, 1.0, 1.0) for k, v in enumerate(views)]
         with ctx.timed("reasoning"):
-            item = MemoryItem(0, snapshot.frame, view, 1.0, 1.0, 1.0)
-            r = self.reasoner.answer(self.task, ctx.parsed, [item], self.agent.chain_of_thought)
+            r = self.reasoner.answer(self.task, ctx.parsed, items, self.agent.chain_of_thought)
         ctx.calls["answer"] += 1
-        why = f"{label} chosen; its text gave no answer ({text[:200]!r}): answered from its image. "
+        why = f"{label} chosen; its text gave no answer ({text[:200]!r}): read from the {len(views)} images. "
         return AnswerResult(r.answer, reasoning=why + r.reasoning, raw=r.raw)
 
     def _question(self) -> str:
