@@ -88,6 +88,9 @@ def test_speed_from_llama_cpp_timings_or_from_the_wall_time():
     cached = {**LLAMA_TIMINGS, "prompt_n": 1, "prompt_ms": 6000.0, "prompt_per_token_ms": 6000.0}
     s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=cached), wall_s=8.0)
     assert s["prompt_s_per_token"] == 0.0125  # one prompt token (the rest cached): an eighth of a token
+    slow = {**LLAMA_TIMINGS, "prompt_per_token_ms": 500.0}  # 30 prompt tokens, mostly overhead
+    s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=slow), wall_s=8.0)
+    assert s["prompt_s_per_token"] == 0.1  # at most a generated token's time
     s = speed_from(ChatReply("1 2 3", completion_tokens=8), wall_s=2.0)  # any other server: whole wall time
     assert s == {"latency_s": 2.0, "s_per_token": 0.25, "prompt_s_per_token": 0.03125}
     s = speed_from(ChatReply("1 2 3", completion_tokens=9), wall_s=2.0, first_s=0.4)  # after the check

@@ -63,7 +63,9 @@ def speed_from(reply: ChatReply, wall_s: float, first_s: float | None = None) ->
         return {
             "latency_s": round(max(wall_s - busy_s, 0.0), 4),
             "s_per_token": round(per_token_ms / 1000.0, 5),
-            "prompt_s_per_token": round(prompt, 6),
+            # a short prompt's time per token is mostly the batch's overhead: never above a
+            # generated token's, which it is on any server (prompt tokens go in batches)
+            "prompt_s_per_token": round(min(prompt, per_token_ms / 1000.0), 6),
         }
     n = reply.completion_tokens if reply.completion_tokens > 0 else PROBE_TOKENS
     if first_s is not None and n > 1 and wall_s > first_s:
