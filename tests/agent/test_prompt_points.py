@@ -77,9 +77,15 @@ def test_values_go_on_discs_where_the_points_lie():
     assert value_scale(cfg) == pytest.approx(np.exp(2.0) / 3)
 
 
-def test_letters_lie_on_reachable_frontier_directions_and_values_where_they_point(sim, small_config, monkeypatch):
+def test_letters_lie_on_reachable_frontier_directions_and_values_where_they_point(
+    sim, small_config, monkeypatch
+):
     config = small_config.with_overrides(
-        {"policy": "explore-eqa", "agent.max_steps": 10, "agent.explore_eqa.prompt_points.circle_radius_px": 6}
+        {
+            "policy": "explore-eqa",
+            "agent.max_steps": 10,
+            "agent.explore_eqa.prompt_points.circle_radius_px": 6,
+        }
     )
     checked = []
     find = pp.find_prompt_points
@@ -125,7 +131,11 @@ def test_letters_lie_on_reachable_frontier_directions_and_values_where_they_poin
             continue
         changed = np.argwhere(before != after)
         centres = np.array([mapper.to_cell(p.xy) for p in points])
-        d = np.min(np.linalg.norm(changed[:, None, :] - centres[None], axis=2), axis=1) if len(changed) else []
+        d = (
+            np.min(np.linalg.norm(changed[:, None, :] - centres[None], axis=2), axis=1)
+            if len(changed)
+            else []
+        )
         assert np.all(np.asarray(d) <= 10.5)
         best = points[int(np.argmax(vals))]
         assert after[mapper.to_cell(best.xy)] >= before[mapper.to_cell(best.xy)]

@@ -56,7 +56,9 @@ class PromptPointsConfig:
         check_count(f"{p}.max_points", self.max_points)
         check_count(f"{p}.min_points", self.min_points)
         if self.min_points > self.max_points:
-            raise ConfigError(f"{p}.min_points must be <= max_points, got {self.min_points} > {self.max_points}")
+            raise ConfigError(
+                f"{p}.min_points must be <= max_points, got {self.min_points} > {self.max_points}"
+            )
         if self.max_points > 8:
             raise ConfigError(f"{p}.max_points must be <= 8 (letters A-H), got {self.max_points}")
         check_count(f"{p}.circle_radius_px", self.circle_radius_px, 3)

@@ -122,7 +122,9 @@ class FineEQAPolicy(BasePolicy):
             return None
         view = MemoryItem(0, ctx.step, ctx.obs, 1.0, 0.0, 0.0)
         with ctx.timed("reasoning"):
-            self.answer = reasoner.answer(self.task, ctx.parsed, [view], chain_of_thought=self.chain_of_thought)
+            self.answer = reasoner.answer(
+                self.task, ctx.parsed, [view], chain_of_thought=self.chain_of_thought
+            )
         ctx.calls["answer"] += 1
         return Action(ActionKind.STOP, STOP, note=decision.reasoning[:500])
 
@@ -141,7 +143,9 @@ class FineEQAPolicy(BasePolicy):
         xy = scored.points[index].xy
         maps = ctx.mapper.maps
         self.grid.align(maps.origin, maps.explored.shape, maps.voxel_size_m)
-        self.grid.place(xy, self.regions_vocabulary.index(region) + 1 if region in self.regions_vocabulary else 0)
+        self.grid.place(
+            xy, self.regions_vocabulary.index(region) + 1 if region in self.regions_vocabulary else 0
+        )
         if region in ctx.parsed.rooms:
             self.machine.offer(list(ctx.parsed.rooms).index(region), xy)
 
@@ -207,7 +211,10 @@ class FineEQAPolicy(BasePolicy):
             if len(cells) == 0:
                 break
             vi, vj = ctx.mapper.to_cell(v)
-            far = np.hypot(cells[:, 0] - vi, cells[:, 1] - vj) * maps.voxel_size_m >= self.config.visited_radius_m
+            far = (
+                np.hypot(cells[:, 0] - vi, cells[:, 1] - vj) * maps.voxel_size_m
+                >= self.config.visited_radius_m
+            )
             cells = cells[far]
         if len(cells) == 0:
             return None
@@ -234,10 +241,20 @@ def build_fine_eqa(config: FastEQAConfig, perception: Perception) -> FineEQAPoli
     values = ValueMap(explore.value_update)
     strategy = ValueWeightedFrontiers(values, explore)
     base = FastEQAPolicy(strategy, None, a, name="fine-eqa")
-    points = PromptPointValues(values, cfg.prompt_points, perception.require("chooser"),
-                               perception.question_relevance, PromptSet(config.perception.prompt_set))  # fmt: skip
+    prompts = PromptSet(config.perception.prompt_set)
+    chooser = perception.require("chooser")
+    points = PromptPointValues(values, cfg.prompt_points, chooser, perception.question_relevance, prompts)
     strategy.value_scale = points.scale
     return FineEQAPolicy(
-        base, strategy, values, points, perception, cfg, explore, tuple(config.perception.room_vocabulary),
-        chain_of_thought=a.chain_of_thought, min_steps_before_stop=a.min_steps_before_stop, max_step_m=a.max_step_m,
+        base,
+        strategy,
+        values,
+        points,
+        perception,
+        cfg,
+        explore,
+        tuple(config.perception.room_vocabulary),
+        chain_of_thought=a.chain_of_thought,
+        min_steps_before_stop=a.min_steps_before_stop,
+        max_step_m=a.max_step_m,
     )

@@ -6,8 +6,8 @@ Per view:
 1. **Points** (``find_prompt_points``): for each frontier of the map (best first) that the view
    shows (one of its cells, the one nearest its centre, is drawn inside the view and not hidden),
    the farthest point of the planned path toward that cell, at most ``max_distance_m`` along it
-   (one step), on the floor, that projects into the view (at least ``circle_radius_px`` inside the border) and is not
-   hidden (the depth at its pixel is not nearer than the point). It is kept when it lies
+   (one step), on the floor, that projects into the view (at least ``circle_radius_px`` inside the
+   border) and is not hidden (the depth at its pixel is not nearer than the point). It is kept when it lies
    ``min_separation_m`` from the points kept before it (and its disc does not overlap theirs); at
    most ``max_points``, lettered A, B, ... from left to right. Only directions the agent can walk
    get a letter. With ``free_space_points``, a view that shows fewer than ``min_points`` frontier
@@ -118,7 +118,9 @@ def find_prompt_points(
 _SAMPLE_M = 0.25  # the path toward a frontier is tried every this many metres
 
 
-def _visible(pixels: np.ndarray, depth_m: np.ndarray, obs: Observation, config: PromptPointsConfig) -> np.ndarray:
+def _visible(
+    pixels: np.ndarray, depth_m: np.ndarray, obs: Observation, config: PromptPointsConfig
+) -> np.ndarray:
     """(N,) bool: the projected points ``pixels`` ((N, 2) float u, v) with z-depth ``depth_m`` lie
     inside the view (a disc's radius from the border), in front of the camera and not hidden."""
     h, w = obs.depth.shape
@@ -137,7 +139,9 @@ def _project_many(xy: np.ndarray, z: float, obs: Observation) -> tuple[np.ndarra
     cam = (world - T[:3, 3]) @ T[:3, :3]
     K = np.asarray(obs.K, dtype=np.float64)
     zc = np.where(cam[:, 2] > 1e-6, cam[:, 2], 1e-6)
-    return np.column_stack([K[0, 0] * cam[:, 0] / zc + K[0, 2], K[1, 1] * cam[:, 1] / zc + K[1, 2]]), cam[:, 2]
+    return np.column_stack([K[0, 0] * cam[:, 0] / zc + K[0, 2], K[1, 1] * cam[:, 1] / zc + K[1, 2]]), cam[
+        :, 2
+    ]
 
 
 def _goal_in_view(mapper: Mapper, frontier, obs: Observation, floor_z: float,
@@ -186,8 +190,9 @@ def _farthest_visible(
     return None
 
 
-def _free_floor_in_view(mapper: Mapper, obs: Observation, here_xy: tuple[float, float], floor_z: float,
-                        config: PromptPointsConfig) -> list[tuple[tuple[float, float], tuple[int, int], float]]:  # fmt: skip
+def _free_floor_in_view(
+    mapper: Mapper, obs: Observation, here_xy: tuple[float, float], floor_z: float, config: PromptPointsConfig
+) -> list[tuple[tuple[float, float], tuple[int, int], float]]:
     """Reachable floor cells the view shows, between ``min_distance_m`` and ``max_distance_m``
     from the agent, farthest first (every other cell): (xy, (u, v), z-depth)."""
     maps = mapper.maps
@@ -256,7 +261,9 @@ def worth_exploring(relevance: object, obs: Observation, question: str) -> float
     """p(yes) that some direction in ``obs`` is worth exploring for ``question`` (module docstring,
     step 3)."""
     if isinstance(relevance, YesProbability):
-        return float(relevance.yes_probability("question_relevance", "worth_exploring", obs, question=question))
+        return float(
+            relevance.yes_probability("question_relevance", "worth_exploring", obs, question=question)
+        )
     return float(relevance.p_yes(obs, question))
 
 
@@ -298,7 +305,9 @@ class PromptPointValues:
             return None
         drawn = self.drawn(ctx.obs, points)
         options = self.options(points, floor_height(ctx.mapper))
-        prompt = self.prompts.render("explore_direction", question=question, letters=", ".join(p.label for p in points))
+        prompt = self.prompts.render(
+            "explore_direction", question=question, letters=", ".join(p.label for p in points)
+        )
         with ctx.timed("perception"):
             choice = self.chooser.choose(prompt, options, views=[drawn], targets=list(targets))
             p_yes = worth_exploring(self.relevance, drawn, question)
@@ -313,4 +322,6 @@ class PromptPointValues:
         maps = mapper.maps
         self.values.align(maps.origin, maps.explored.shape, maps.voxel_size_m)
         for point, value in zip(points, values, strict=True):
-            self.values.add(disc_cells(mapper, point.xy, self.config.disc_radius_m), float(min(max(value, 0.0), 1.0)))
+            self.values.add(
+                disc_cells(mapper, point.xy, self.config.disc_radius_m), float(min(max(value, 0.0), 1.0))
+            )

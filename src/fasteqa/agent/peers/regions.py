@@ -54,7 +54,11 @@ class RegionGrid:
             i0, j0, i1, j1 = max(0, di), max(0, dj), min(shape[0], di + h), min(shape[1], dj + w)
             if i1 > i0 and j1 > j0:
                 ids[i0:i1, j0:j1] = self.ids[i0 - di : i1 - di, j0 - dj : j1 - dj]
-        self.ids, self.origin, self.voxel_size_m = ids, (float(origin[0]), float(origin[1])), float(voxel_size_m)
+        self.ids, self.origin, self.voxel_size_m = (
+            ids,
+            (float(origin[0]), float(origin[1])),
+            float(voxel_size_m),
+        )
 
     def cell(self, xy: tuple[float, float]) -> tuple[int, int]:
         return (int(math.floor((xy[0] - self.origin[0]) / self.voxel_size_m)),
@@ -142,7 +146,9 @@ class GOEMachine:
                 return r
         return None
 
-    def step(self, pick: Callable[[int, Sequence[tuple[float, float]]], tuple[float, float] | None]) -> GOEDecision:
+    def step(
+        self, pick: Callable[[int, Sequence[tuple[float, float]]], tuple[float, float] | None]
+    ) -> GOEDecision:
         """This step's decision. ``pick(region, candidates)`` chooses the next goal point of a region
         (the best-valued candidate, or a cell of its patch when ``candidates`` is empty); None when
         the region has nothing left."""
