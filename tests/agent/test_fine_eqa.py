@@ -131,3 +131,23 @@ def test_one_stop_question_and_at_most_four_scorings_per_step(sim):
     else:
         assert result.stop_reason == "policy" and result.answer_source == "policy"
     assert np.isfinite(result.path_length_m)
+
+
+def test_preset_runs_end_to_end_from_the_command_line(tmp_path):
+    from fasteqa import rundir
+    from fasteqa.cli import main
+
+    bench, out = tmp_path / "b.jsonl", tmp_path / "run"
+    gen = ["bench", "generate", "--houses", "1", "--seed", "0", "--per-house", "2", "--out", str(bench), "-q"]
+    assert main(gen) == 0
+    cheap = ["--set", "camera.width=128", "--set", "camera.height=128", "--set", "agent.max_steps=4"]
+    argv = ["eval", "--benchmark", str(bench), "--out", str(out), "--preset", "fine-eqa", "--quiet"]
+    assert main([*argv, "--no-record", *cheap]) == 0
+    rows = rundir.read_results(out / "results.jsonl")
+    assert len(rows) == 2 and [r["error"] for r in rows] == [None, None]
+    for r in rows:  # one view per step, the answer from the stop view or blind
+        assert r["views"] == r["frames"] and r["steps"] <= r["views"] <= r["steps"] + 1
+        assert r["answer_source"] == ("blind" if r["stop_reason"] == "budget" else "policy")
+        assert "room_classifier" not in r["model_calls"] or r["model_calls"].get("chooser", 0) >= 1
+    saved = (out / "config.json").read_text()
+    assert '"policy": "fine-eqa"' in saved and '"fine_eqa"' in saved and '"cloakroom"' in saved
