@@ -77,14 +77,16 @@ def test_values_go_on_discs_where_the_points_lie():
     assert value_scale(cfg) == pytest.approx(np.exp(2.0) / 3)
 
 
+@pytest.mark.parametrize("free_space", [False, True])
 def test_letters_lie_on_reachable_frontier_directions_and_values_where_they_point(
-    sim, small_config, monkeypatch
+    sim, small_config, monkeypatch, free_space
 ):
     config = small_config.with_overrides(
         {
             "policy": "explore-eqa",
             "agent.max_steps": 10,
             "agent.explore_eqa.prompt_points.circle_radius_px": 6,
+            "agent.explore_eqa.prompt_points.free_space_points": free_space,
         }
     )
     checked = []
@@ -95,9 +97,11 @@ def test_letters_lie_on_reachable_frontier_directions_and_values_where_they_poin
         h, w = obs.depth.shape
         for p in points:
             assert mapper.maps.reachable[mapper.to_cell(p.xy)]  # a place the agent can walk to
-            path = mapper.plan(here, p.frontier_xy)  # on the way to its frontier, one step at most
-            assert path is not None
-            assert np.min(np.hypot(*(path.waypoints_xy - np.array(p.xy)).T)) < 0.3 or _on_path(path, p.xy)
+            if p.frontier_xy is None:  # free floor in view, filled in only when asked for
+                assert free_space and len(points) <= cfg.min_points
+            else:
+                path = mapper.plan(here, p.frontier_xy)  # on the way to its frontier, one step at most
+                assert path is not None and _on_path(path, p.xy)
             assert 0.5 - 1e-6 <= np.hypot(p.xy[0] - here[0], p.xy[1] - here[1]) <= 3.0 + 1e-6
             u, v, _ = pp.project(np.array([*p.xy, pp.floor_height(mapper)]), obs)
             assert abs(u - p.pixel[0]) <= 0.5 and abs(v - p.pixel[1]) <= 0.5
