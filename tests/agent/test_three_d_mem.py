@@ -201,3 +201,19 @@ def test_the_preset_runs_end_to_end_and_its_rows_say_what_a_step_was(tmp_path):
         assert r["steps"] <= 3 and r["model_calls"]["detector"] >= 7
         assert {"chooser", "detector"} <= set(r["oracle_roles"])  # the semantic backend reads the labels
         assert not {"room_classifier", "target_relevance", "question_relevance"} & set(r["oracle_roles"])
+
+
+def test_the_summary_puts_methods_with_different_steps_on_one_scale():
+    from fasteqa.bench.metrics import summarize
+
+    base = {"choices": ["a", "b"], "correct": True, "budget_area_m2": 100.0, "trial": 0}
+    rows = [
+        {**base, "steps": 10, "views": 30, "path_length_m": 8.0},  # 3d-mem like: 3 views, 0.8 m a step
+        {**base, "steps": 10, "views": 10, "path_length_m": 24.0},  # fast-eqa like: 1 view, 2.4 m a step
+    ]
+    s = summarize(rows, "procedural")
+    assert s["normalized_steps"] == pytest.approx(10 / 30)  # sqrt(100 * 9) = 30
+    assert s["normalized_views"] == pytest.approx(20 / 30)
+    assert s["mean_path_length_m"] == pytest.approx(16.0)
+    old = summarize([{k: v for k, v in rows[0].items() if k != "views"}], "procedural")
+    assert old["normalized_views"] is None  # rows written before views were recorded

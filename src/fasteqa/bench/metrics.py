@@ -209,7 +209,10 @@ def summarize(
     ``success_rate``, ``llm_match`` and ``llm_score`` are means over the trials (pooled when the
     trials have equal size); ``trials`` gives {n, mean, std} of the headline metric per trial.
     ``normalized_steps`` is the paper's (over the rows with an area: ``budget_area_m2``, else
-    ``navigable_area_m2``) and ``normalized_steps_reference`` the reference code's. ``step_time_s``
+    ``navigable_area_m2``) and ``normalized_steps_reference`` the reference code's;
+    ``normalized_views`` is the paper's formula on the rows' ``views`` (depth views fused into the
+    map) instead of their steps, and ``mean_path_length_m`` the metres walked per episode: they
+    compare methods whose step means different things. ``step_time_s``
     is the paper's step time (Table 2): seconds per loop iteration (every step record, spin views
     included; parsing and the final answer excluded) from the rows' ``loop_time_s`` and
     ``frames``. A row's ``step_time_s`` dict holds the episode's seconds per stage, parse and answer
@@ -240,6 +243,15 @@ def summarize(
             [float(_budget_area(r)) for r in with_area],
             gamma_s,
         )
+    # Views fused into the map and metres walked compare across methods whose step differs
+    # (3D-Mem: three views and 1 m; FAST-EQA: one view and 3 m): the same normalisation on views.
+    with_views = [r for r in with_area if r.get("views") is not None]
+    ns_views = None
+    if with_views and steps_apply:
+        ns_views = normalized_steps_paper(
+            [int(r["views"]) for r in with_views], [float(_budget_area(r)) for r in with_views], gamma_s
+        )
+    walked = [float(r["path_length_m"]) for r in rows if r.get("path_length_m") is not None]
     ns_ref = None
     if mc and steps_apply:
         ns_ref = normalized_steps_reference(
@@ -256,6 +268,8 @@ def summarize(
         "success_rate": trial_mean("success_rate"),
         "normalized_steps": ns_paper,
         "normalized_steps_reference": ns_ref,
+        "normalized_views": ns_views,
+        "mean_path_length_m": _mean(walked),
         "llm_match": trial_mean("llm_match"),
         "llm_score": trial_mean("llm_score"),
         "e_path": _e_path_rows(rows, family),
