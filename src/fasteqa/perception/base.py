@@ -428,6 +428,9 @@ class Perception:
     """None when no backend serves it (``PerceptionConfig.backend_of``); see ``require``."""
     detector: Detector | None = None
     """None when no backend serves it (``PerceptionConfig.backend_of``); see ``require``."""
+    servers: dict[str, tuple[str, ...]] = field(default_factory=dict)
+    """role -> the registered backends that could serve it, for the roles no backend serves here
+    (filled by ``factory.build_perception``; ``require`` names them)."""
 
     def require(self, role: str) -> object:
         """The object serving ``role``; ``ConfigError`` naming the setting when none does (a
@@ -435,11 +438,12 @@ class Perception:
         obj = getattr(self, role, None) if role in ROLES else None
         if obj is None:
             from fasteqa.errors import ConfigError
-            from fasteqa.perception.registry import backends_for_role
 
+            names = self.servers.get(role)
             raise ConfigError(
                 f"this policy needs the {role} role, which no backend serves here: set "
-                f"perception.{role} to one of {', '.join(backends_for_role(role))}"
+                f"perception.{role} to "
+                + (f"one of {', '.join(names)}" if names else "a backend that serves it")
             )
         return obj
 

@@ -7,9 +7,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from fasteqa.errors import ConfigError
-from fasteqa.perception.base import CaptionReader, Perception, serving
+from fasteqa.perception.base import ROLES, CaptionReader, Perception, serving
 from fasteqa.perception.config import PerceptionConfig
-from fasteqa.perception.registry import BACKENDS, settings_class
+from fasteqa.perception.registry import BACKENDS, backends_for_role, settings_class
 from fasteqa.registry import load_target
 
 
@@ -26,7 +26,8 @@ def build_perception(config: PerceptionConfig | None = None) -> Perception:
         if name not in backends:
             backends[name] = build_backend(name, config)
         chosen[role] = serving(backends[name], role)
-    perception = Perception(**chosen)
+    unserved = {role: tuple(backends_for_role(role)) for role in ROLES if role not in chosen}
+    perception = Perception(**chosen, servers=unserved)
     captioner = chosen.get("captioner")
     if captioner is not None:  # text-only roles caption the views that reach them uncaptioned
         for obj in perception.members():

@@ -13,15 +13,12 @@ the response cache when one is set and are counted under ``chooser``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Choice, ChoiceOption
 from fasteqa.perception.shared import choices as C
 from fasteqa.types import Observation
-
-if TYPE_CHECKING:
-    from fasteqa.perception.hf.backend import HFBackend
 
 ROLE = "chooser"
 REPLY_START = ' {"label": "'
@@ -31,7 +28,7 @@ REPLY_START = ' {"label": "'
 class HFChooser:
     """The chooser of an ``HFBackend`` (its models, cache and usage)."""
 
-    def __init__(self, backend: HFBackend):
+    def __init__(self, backend: Any):  # the HFBackend it serves (not imported: it imports this module)
         self.backend = backend
 
     @property

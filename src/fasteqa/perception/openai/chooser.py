@@ -22,7 +22,7 @@ snapshots and the frontiers).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Captioner, Choice, ChoiceOption
@@ -30,16 +30,13 @@ from fasteqa.perception.shared import choices as C
 from fasteqa.perception.shared import prompts
 from fasteqa.types import Observation
 
-if TYPE_CHECKING:
-    from fasteqa.perception.openai.backend import OpenAIBackend
-
 ROLE = "chooser"
 
 
 class OpenAIChooser:
     """The chooser of an ``OpenAIBackend`` (its client, cache, usage and captions)."""
 
-    def __init__(self, backend: OpenAIBackend):
+    def __init__(self, backend: Any):  # the OpenAIBackend it serves (not imported: it imports this module)
         self.backend = backend
 
     @property
