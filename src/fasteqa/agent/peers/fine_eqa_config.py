@@ -39,6 +39,9 @@ FINE_EQA_REGIONS = (
 from bathroom to cloakroom, as Fine-EQA's region prompt lists them, here the procedural houses'
 room types plus eight more HM3D region names; a view none of them names is "unknown"."""
 
+FILLED_POINTS = PromptPointsConfig(free_space_points=True)
+"""Fine-EQA's default prompt points (``FineEQAConfig.prompt_points``)."""
+
 REGION_POINTS = ("heatmap", "chooser")
 """The values of ``FineEQAConfig.region_point``."""
 
@@ -47,8 +50,13 @@ REGION_POINTS = ("heatmap", "chooser")
 class FineEQAConfig:
     """Target regions, the region grid and the goal-oriented state machine (the ``fine-eqa`` policy)."""
 
-    prompt_points: PromptPointsConfig = field(default_factory=PromptPointsConfig)
-    """The lettered points scored each step (LSV, GSV) and placed into regions."""
+    prompt_points: PromptPointsConfig = field(default_factory=lambda: FILLED_POINTS)
+    """The lettered points scored each step (LSV, GSV) and placed into regions. Views showing fewer
+    than 2 frontier directions are filled with reachable floor in view (``free_space_points``, as
+    the original's points come from the free space in view): at hfov 90 few views show two
+    frontier directions (about 5 % of the steps on held-out houses), and without points the goal
+    points never come into play (with the fill the goal-point and turn steps are about 15 % of
+    all steps on 20 tuning questions, against 2 %)."""
     points_per_region: int = 3
     """Goal points visited per target region before going back to frontier exploration (max_exp)."""
     turn_steps: int = 3
