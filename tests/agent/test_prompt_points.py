@@ -179,3 +179,24 @@ def test_a_saved_run_without_the_field_resumes_with_the_projection():
     del saved["agent"]["explore_eqa"]["values"]  # a run directory of before
     del saved["agent"]["explore_eqa"]["prompt_points"]
     assert complete_config(saved)["agent"]["explore_eqa"]["values"] == "projection"
+
+
+def test_explore_eqa_calls_per_step(sim, small_config):
+    """The loop's three per-view roles and the stop decider every step; on a view with prompt
+    points one chooser call (LSV) and one more question-relevance call (GSV)."""
+    from collections import Counter
+
+    small_points = {"agent.explore_eqa.prompt_points.circle_radius_px": 6}
+    config = small_config.with_overrides({"policy": "explore-eqa", "agent.max_steps": 12, **small_points})
+    perception = build_perception(config.perception)
+    perception.bind_scene(sim.metadata)
+    result = build_agent(config, perception).run(sim, question_about(sim, "toilet", qid="pp-calls").task())
+    scored = 0
+    for s in result.steps[1:-1]:  # the first view is never stop-checked; the last carries the answer
+        c = Counter(s.model_calls)
+        if s.step_type == "obstruction":  # turned away before the policy decided: no stop check
+            continue
+        assert (c["room_classifier"], c["target_relevance"], c["stop"]) == (1, 1, 1), s.model_calls
+        assert c["chooser"] in (0, 1) and c["question_relevance"] == 1 + c["chooser"], s.model_calls
+        scored += c["chooser"]
+    assert scored >= 1
