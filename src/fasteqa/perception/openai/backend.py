@@ -42,7 +42,6 @@ Behaviour at the boundary (documented contract):
 from __future__ import annotations
 
 import logging
-import os
 from collections import Counter
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
@@ -56,11 +55,12 @@ from fasteqa.perception.lexical.lexicon import yes_no
 from fasteqa.perception.lexical.parser import ParserFallback
 from fasteqa.perception.openai import decisions, view
 from fasteqa.perception.openai.chat import BODY_FAILURES, ChatClient, ChatReply, OpenAIConfig
+from fasteqa.perception.openai.judge import OpenAIJudge
+from fasteqa.perception.openai.reasoner import OpenAIReasoner
 from fasteqa.perception.shared import prompts
 from fasteqa.perception.shared.captions import CaptionSource, text_prompt, view_descriptions
 from fasteqa.perception.shared.prompt_sets import PromptSet
-from fasteqa.records import AnswerResult, MemoryItem, StopDecision
-from fasteqa.types import EpisodeTask, Observation, ParsedQuestion
+from fasteqa.types import Observation, ParsedQuestion
 
 if TYPE_CHECKING:
     from fasteqa.perception.config import PerceptionConfig
@@ -70,7 +70,7 @@ __all__ = ["ChatReply", "OpenAIBackend", "OpenAIConfig"]
 log = logging.getLogger(__name__)
 
 
-class OpenAIBackend(ChatClient):
+class OpenAIBackend(OpenAIReasoner, OpenAIJudge, ChatClient):
     """Parser, room classifier, question relevance, reasoner and judge over chat completions."""
 
     def __init__(
@@ -330,197 +330,3 @@ class OpenAIBackend(ChatClient):
             self.p_yes_source["text"] += 1
             self.usage.fallback(role, "p_yes_text")
         return 1.0 if said else 0.0
-
-    # ------------------------------------------------------------------ reasoner and judge
-
-    def should_stop(
-        self,
-        question: EpisodeTask,
-        parsed: ParsedQuestion,
-        memory: Sequence[MemoryItem],
-        current: Observation | None = None,
-    ) -> StopDecision:
-        """Stop when the final line says "Stop: yes"; unreadable: read by a follow-up
-        (``decisions``), else continue (counted)."""
-        memory = self._capped(memory, 1 if current is not None else 0)
-        fields = self.prompts.reasoner_fields(question, parsed, memory, current is not None)
-        brief = self.config.stop_max_tokens
-        if brief is not None:  # a bounded reasoning, the verdict in the same fixed last line
-            fields["max_words"] = max(10, int(brief * 0.6))
-        name = "stop" if brief is None else "stop_brief"
-        prompt, images = self._memory_prompt(name, fields, parsed, memory, current)
-        asked = self._messages(prompt, images)
-        reply = self.chat("reasoner", *asked, max_tokens=brief)
-        if self._refused(reply):
-            self._raise_refusal("reasoner", reply)
-        decision = prompts.parse_stop(reply.text)
-        if decision is None:
-            self.note_fallback("reasoner", "unread_stop")
-            if self.config.readable_decisions:
-                decision = self._follow_up_stop(asked, reply.text)
-        return StopDecision(stop=bool(decision), reasoning=reply.text.strip())
-
-    def _messages(self, prompt: str, images: Sequence[np.ndarray]) -> tuple[list[dict], list[str]]:
-        """(messages, image hashes) of a one-prompt request."""
-        content, hashes = self._content(prompt, images)
-        return [{"role": "user", "content": content}], hashes
-
-    def _follow_up(self, asked: tuple[list[dict], list[str]], said: str, prompt: str, **kw) -> ChatReply:
-        """A short follow-up to the reasoner's reply ``said`` to ``asked`` (same conversation, so
-        a prompt cache reuses it)."""
-        messages, hashes = asked
-        turn = [{"role": "assistant", "content": said}, {"role": "user", "content": prompt}]
-        limit = self.config.follow_up_max_tokens
-        return self.chat("reasoner", messages + turn, hashes, max_tokens=limit, **kw)
-
-    def _follow_up_stop(self, asked, said: str) -> bool | None:
-        reply = self._follow_up(
-            asked, said, self.prompts.render("stop_follow_up"), json_mode=True,
-            schema=decisions.STOP_SCHEMA, logprobs=True,
-        )
-        verdict = None if self._refused(reply) else decisions.stop_in_reply(reply.text)
-        if verdict is not None:
-            self.note_fallback("reasoner", "stop_follow_up")
-            return verdict
-        p = decisions.yes_from_logprobs(reply.top_logprobs)
-        if p is not None:
-            self.note_fallback("reasoner", "stop_logprobs")
-            return p >= 0.5
-        return None
-
-    def answer(
-        self,
-        question: EpisodeTask,
-        parsed: ParsedQuestion,
-        memory: Sequence[MemoryItem],
-        chain_of_thought: bool = True,
-    ) -> AnswerResult:
-        """A letter (multiple choice) or phrase from the "Answer:" line; "" when unreadable."""
-        memory = self._capped(memory, 0)
-        fields = self.prompts.reasoner_fields(question, parsed, memory)
-        name = "answer" if chain_of_thought else "answer_no_cot"
-        prompt, images = self._memory_prompt(name, fields, parsed, memory)
-        asked = self._messages(prompt, images)
-        reply = self.chat("reasoner", *asked)
-        if self._refused(reply):
-            self._raise_refusal("reasoner", reply)
-        value = prompts.parse_answer(reply.text, question)
-        if question.choices is None and value is not None and not prompts.final_value(reply.text, "answer"):
-            value = None if self.config.readable_decisions else value  # a last line is no answer line
-        if value is None:
-            self.note_fallback("reasoner", "unread_answer")
-            if self.config.readable_decisions:
-                value = self._follow_up_answer(asked, reply.text, question)
-        reasoning = reply.text.strip() if chain_of_thought else ""
-        return AnswerResult(answer=value or "", reasoning=reasoning, raw=reply.text)
-
-    def _follow_up_answer(self, asked, said: str, question: EpisodeTask) -> str:
-        """The answer of a reply that gives none (``decisions``); never empty."""
-        if not question.choices:
-            prompt = self.prompts.render("answer_follow_up_open", question=question.question)
-            reply = self._follow_up(asked, said, prompt)
-            value = None if self._refused(reply) else decisions.short_answer(reply.text)
-            if value is not None:
-                self.note_fallback("reasoner", "answer_follow_up")
-                return value
-            self.note_fallback("reasoner", "answer_last_line")
-            return decisions.short_answer("\n".join(reversed(said.strip().splitlines()))) or "unknown"
-        letters = decisions.letters_of(question)
-        prompt = self.prompts.render(
-            "answer_follow_up", choices=prompts.choices_text(question.choices),
-            answer_format=prompts.answer_format(question),
-        )
-        reply = self._follow_up(
-            asked, said, prompt, json_mode=True, schema=decisions.choice_schema(letters), logprobs=True
-        )
-        text = "" if self._refused(reply) else reply.text
-        for kind, read in (
-            ("answer_follow_up", lambda: decisions.choice_in_reply(text, question)),
-            ("answer_logprobs", lambda: decisions.letter_from_logprobs(reply.top_logprobs, letters)),
-            ("answer_mentioned", lambda: decisions.mentioned_choice(said, question)),
-            ("answer_first_choice", lambda: letters[0]),
-        ):
-            value = read()
-            if value is not None:
-                self.note_fallback("reasoner", kind)
-                return value
-        raise AssertionError("unreachable: the first choice is always there")
-
-    def _capped(self, memory: Sequence[MemoryItem], extra: int) -> list[MemoryItem]:
-        """The memory views that fit ``max_images_per_request`` beside ``extra`` other images: the
-        lowest scores are dropped first (of equal scores the later view), the rest keep their
-        order; the number dropped is counted (``images_dropped``). A text-only endpoint sends no
-        image and keeps every view."""
-        cap = self.config.max_images_per_request
-        memory = list(memory)
-        if cap is None or not self.config.vision or len(memory) + extra <= cap:
-            return memory
-        room = max(cap - extra, 0)
-        ranked = sorted(range(len(memory)), key=lambda i: (-memory[i].score, memory[i].step, i))
-        keep = set(ranked[:room])
-        dropped = len(memory) - len(keep)
-        with self._lock:
-            self.fallbacks["images_dropped"] += dropped
-            self.usage.fallback("reasoner", "images_dropped", dropped)
-        return [m for i, m in enumerate(memory) if i in keep]
-
-    @property
-    def judge_prompt(self) -> tuple[str, str]:
-        """(name, text) of the judge prompt this backend uses: ``judge_prompt_file`` or the
-        packaged ``judge`` template (``default``)."""
-        path = self.config.judge_prompt_file
-        if not path:
-            return "default", prompts.load("judge")
-        try:
-            with open(path, encoding="utf-8") as f:
-                return os.path.basename(path), f.read()
-        except OSError as e:
-            raise ConfigError(f"cannot read judge_prompt_file {path!r}: {e}") from e
-
-    def with_prompt(self, template: str) -> _PromptedJudge:
-        """A judge over this backend's client that uses ``template`` as its prompt."""
-        return _PromptedJudge(self, template)
-
-    def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
-        """LLM-Match σ in 1..5 (judge role); ModelResponseError when no rating can be read."""
-        name, template = self.judge_prompt
-        return self.score_with(template, name, question, answer, prediction, extra_answers)
-
-    def score_with(
-        self,
-        template: str,
-        name: str,
-        question: str,
-        answer: str,
-        prediction: str,
-        extra_answers: Sequence[str] = (),
-    ) -> int:
-        """σ in 1..5 from the reply to ``template`` filled with the question and the answers."""
-        fields = {
-            "question": question,
-            "answer": answer,
-            "extra_answers": "; ".join(extra_answers) or "(none)",
-            "prediction": prediction or "(no answer)",
-        }
-        reply = self._ask("judge", prompts.render_text(template, name=name, **fields))
-        if self._refused(reply):
-            self._raise_refusal("judge", reply)
-        sigma = prompts.parse_score(reply.text)
-        if sigma is None:
-            raise self._fail("judge", "unreadable", f"no 1..5 score in reply {reply.text[-120:]!r}")
-        return sigma
-
-
-class _PromptedJudge:
-    """The judge role of an ``OpenAIBackend`` with another prompt (``fasteqa judge --prompt``)."""
-
-    def __init__(self, backend: OpenAIBackend, template: str):
-        self.backend, self.template = backend, template
-
-    @property
-    def judge_prompt(self) -> tuple[str, str]:
-        return "custom", self.template
-
-    def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
-        b = self.backend
-        return b.score_with(self.template, "judge prompt", question, answer, prediction, extra_answers)
