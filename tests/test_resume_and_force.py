@@ -106,7 +106,8 @@ def test_a_field_whose_absence_meant_another_value_is_refused_at_the_new_default
     assert added == ["config.mapping.lintel_min_solid"]
     assert diff == (
         "config.mapping.lintel_min_solid: not in the saved config.json (written before the field "
-        "existed), so it resumes only at 0.2 (what that run did); now 0.1"
+        "existed), so it resumes only at 0.2 (what that run did); now 0.1; "
+        "--set mapping.lintel_min_solid=0.2 resumes it"
     )
     at_old = {**new, "config": FastEQAConfig().with_overrides({"mapping.lintel_min_solid": 0.2}).to_dict()}
     assert rundir.resume_difference(old, at_old, complete_config)[0] is None

@@ -179,6 +179,15 @@ def test_a_saved_run_without_the_field_resumes_with_the_projection():
     del saved["agent"]["explore_eqa"]["values"]  # a run directory of before
     del saved["agent"]["explore_eqa"]["prompt_points"]
     assert complete_config(saved)["agent"]["explore_eqa"]["values"] == "projection"
+    # The same command now runs the prompt points: the run directory says how to resume it.
+    from fasteqa import rundir
+
+    old = {"benchmark": "b", "simulator": "procedural", "config": saved}
+    now = {**old, "config": get_preset("explore-eqa").to_dict()}
+    diff, _ = rundir.resume_difference(old, now, complete_config)
+    assert "resumes only at 'projection'" in diff and "--set agent.explore_eqa.values=projection" in diff
+    at_old = get_preset("explore-eqa").with_overrides({"agent.explore_eqa.values": "projection"})
+    assert rundir.resume_difference(old, {**old, "config": at_old.to_dict()}, complete_config)[0] is None
 
 
 def test_explore_eqa_calls_per_step(sim, small_config):

@@ -90,9 +90,11 @@ def resume_difference(
     for path in added:
         default, now = _at(filled, path), _at(new, path)
         if default != now:
+            value = default if isinstance(default, str) else json.dumps(default)
             return (
                 f"{path}: not in the saved config.json (written before the field existed), so it "
-                f"resumes only at {default!r} (what that run did); now {now!r}"
+                f"resumes only at {default!r} (what that run did); now {now!r}; "
+                f"--set {path.removeprefix('config.')}={value} resumes it"
             ), added
     return identity_difference({**saved, "config": _restrict(filled, new)}, run_config), added
 
