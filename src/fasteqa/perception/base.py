@@ -9,18 +9,23 @@ Scores are probabilities in [0, 1]: model-specific raw values (CLIP cosines, log
 normalised inside the backend so that the memory score λ·clip + (1-λ)·p_yes mixes like with like.
 
 Backends are registered in ``registry.BACKENDS`` (which also documents how they are constructed)
-and ``check.check_perception`` checks one against these protocols.
+and ``check.check_perception`` checks one against these protocols. The on-demand roles' types
+(``on_demand``: chooser, detector) and the usage counters (``shared.usage``) are re-exported here.
 """
 
 from __future__ import annotations
 
-from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from fasteqa.perception.on_demand import Choice as Choice  # re-exported beside the other roles
+from fasteqa.perception.on_demand import ChoiceOption as ChoiceOption
+from fasteqa.perception.on_demand import Chooser, Detector
+from fasteqa.perception.on_demand import Detection as Detection
+from fasteqa.perception.shared.usage import Usage as Usage
 from fasteqa.records import AnswerResult, MemoryItem, StopDecision
 from fasteqa.types import ROOM_TYPES, EpisodeTask, Observation, ParsedQuestion, SceneMetadata
 
@@ -53,61 +58,6 @@ model (it picks among images and text and may answer), the detector the per-view
 
 # The default room vocabulary R is drawn from (FAST-EQA reasons about these room types).
 DEFAULT_ROOM_VOCABULARY = ROOM_TYPES
-
-
-@dataclass
-class Usage:
-    """Per-role model-call and token accounting of one backend (mutable counters)."""
-
-    calls: Counter = field(default_factory=Counter)
-    prompt_tokens: Counter = field(default_factory=Counter)
-    completion_tokens: Counter = field(default_factory=Counter)
-    cached: Counter = field(default_factory=Counter)
-    served: dict = field(default_factory=dict)
-    """role -> Counter of the model ids the server said answered (``response.model``)."""
-    fallbacks: dict = field(default_factory=dict)
-    """role -> Counter of fallback kinds (``parser``, ``json_schema``, ``json_mode``, ``logprobs``,
-    ``p_yes_text``, ``unread_stop``, ``unread_answer``)."""
-
-    def add(
-        self, role: str, prompt_tokens: int = 0, completion_tokens: int = 0, cached: bool = False
-    ) -> None:
-        self.calls[role] += 1
-        self.prompt_tokens[role] += prompt_tokens
-        self.completion_tokens[role] += completion_tokens
-        if cached:
-            self.cached[role] += 1
-
-    def served_by(self, role: str, model: str) -> None:
-        """Note that ``model`` (the id the server reported) answered a ``role`` call."""
-        if model:
-            self.served.setdefault(role, Counter())[model] += 1
-
-    def fallback(self, role: str, kind: str, n: int = 1) -> None:
-        """Count ``n`` fallbacks of ``kind`` in ``role``."""
-        self.fallbacks.setdefault(role, Counter())[kind] += n
-
-    def provenance(self) -> dict[str, dict[str, int]]:
-        """Per role, ``served:<model id>`` and ``fallback:<kind>`` counts (flat, so that the runner
-        takes per-episode differences of them like of the call counts)."""
-        out: dict[str, dict[str, int]] = {}
-        for role, c in self.served.items():
-            out.setdefault(role, {}).update({f"served:{m}": n for m, n in c.items()})
-        for role, c in self.fallbacks.items():
-            out.setdefault(role, {}).update({f"fallback:{k}": n for k, n in c.items()})
-        return out
-
-    def snapshot(self) -> dict[str, dict[str, int]]:
-        roles = set(self.calls) | set(self.prompt_tokens) | set(self.completion_tokens)
-        return {
-            r: {
-                "calls": self.calls[r],
-                "prompt_tokens": self.prompt_tokens[r],
-                "completion_tokens": self.completion_tokens[r],
-                "cached": self.cached[r],
-            }
-            for r in sorted(roles)
-        }
 
 
 @dataclass(frozen=True)
@@ -202,78 +152,6 @@ class Judge(Protocol):
 
     def score(self, question: str, answer: str, prediction: str, extra_answers: Sequence[str] = ()) -> int:
         """LLM-Match rating σ in 1..5 (1 = different, 5 = matches the answer)."""
-        ...
-
-
-@dataclass(frozen=True)
-class ChoiceOption:
-    """One labelled option a ``Chooser`` picks from. Any of ``text``, ``view``, ``pixel`` and
-    ``position`` may be given; an option carries what it stands for, its label is what the model
-    reads."""
-
-    label: str
-    """The letter shown to the model ("A", "B", ...)."""
-    text: str = ""
-    """What the option is, in words."""
-    view: Observation | None = None
-    """The option's own image (a snapshot, a frontier glimpse)."""
-    pixel: tuple[int, int] | None = None
-    """(u, v) of a point drawn on the shared view (``views[0]``): a prompt point."""
-    position: tuple[float, float, float] | None = None
-    """The world point (x, y, z, metres) the option stands for."""
-
-
-@dataclass(frozen=True)
-class Choice:
-    """What a ``Chooser`` picked."""
-
-    index: int | None
-    """The chosen option (an index into the options); None only when nothing could be read."""
-    answer: str = ""
-    """A free-text answer or reason, when asked for (``want_answer``) or given."""
-    probabilities: tuple[float, ...] = ()
-    """One per option, summing to 1, when the backend has them; else empty."""
-    ranking: tuple[int, ...] = ()
-    """Option indices, most likely first (a choice of k options takes the top k)."""
-
-
-@runtime_checkable
-class Chooser(Protocol):
-    def choose(
-        self,
-        prompt: str,
-        options: Sequence[ChoiceOption],
-        views: Sequence[Observation] = (),
-        targets: Sequence[str] = (),
-        want_answer: bool = False,
-    ) -> Choice:
-        """Pick one of ``options`` for ``prompt``. ``views`` are shared images shown with the
-        options (the current view with the letters drawn on it, the ego view); an option's pixel
-        refers to ``views[0]``. ``targets`` are the question's target texts (oracle rules read
-        them). With ``want_answer`` the choice carries a free-text answer."""
-        ...
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One object found in a view."""
-
-    label: str
-    """The category name."""
-    mask: np.ndarray
-    """(H, W) bool: its pixels."""
-    score: float = 1.0
-    """Confidence in [0, 1]."""
-    instance: int | None = None
-    """The object's instance id, where the backend has one (the oracle's ``ObjectInfo.id``, the
-    learned backend's fused instance); None otherwise."""
-
-
-@runtime_checkable
-class Detector(Protocol):
-    def detect(self, obs: Observation, classes: Sequence[str] | None = None) -> list[Detection]:
-        """Objects in ``obs`` (of the category names in ``classes``, or of any category when
-        None), one detection per object, largest first."""
         ...
 
 
