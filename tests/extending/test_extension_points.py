@@ -18,7 +18,7 @@ from fasteqa.config import FastEQAConfig
 from fasteqa.errors import ConfigError
 from fasteqa.perception.check import PerceptionContractError
 from fasteqa.perception.factory import build_perception
-from fasteqa.records import StepType, StopDecision
+from fasteqa.records import ActionKind, StepType, StopDecision
 from fasteqa.sim.procedural import ProceduralSimulator
 from fasteqa.types import Question
 
@@ -115,6 +115,15 @@ def test_perception_hooks_are_checked():
     judge.judge_kind = "oracle"
     with pytest.raises(PerceptionContractError, match="judge: judge_kind must be one of lexical, model"):
         ns["check_perception"](judge, ["judge"])
+
+
+def test_a_policy_takes_extra_views_and_stops_on_its_own(sim):
+    policy = example("looks")["LookBothWays"]()
+    result, decider = episode(sim, policy)
+    # the 3 spin views and the exploration views, each with its two extra views
+    assert result.views >= 4 * 3 and result.views % 3 == 0 and result.glimpses == 0
+    assert result.stopped and result.stop_reason == "policy"
+    assert result.steps[-1].action == ActionKind.STOP and result.answer_source == "memory"
 
 
 def test_the_checkers_name_what_is_missing():
