@@ -60,6 +60,19 @@ def test_chooser_picks_the_view_with_the_most_target_evidence(backend):
     assert none.index == 0 and none.probabilities == (0.5, 0.5) and "first" in none.answer
 
 
+def test_a_view_option_is_chosen_for_what_it_shows_not_for_its_text(backend):
+    """3D-Mem offers snapshots (their object classes as text) beside frontier glimpses: a snapshot
+    that names the target's class but does not show it is no reason to stop exploring."""
+    frontier = ChoiceOption("A", "frontier", view=view((3,), (4,)))
+    snapshot = ChoiceOption("B", "sofa, tv", view=view((3,), (5,)))  # names the sofa, shows none
+    assert backend.choose("Where is the sofa?", [frontier, snapshot], targets=["sofa"]).index == 0
+    shown = ChoiceOption("C", "", view=view((4,), (7,), object_px=12))
+    assert backend.choose("Where is the sofa?", [frontier, snapshot, shown], targets=["sofa"]).index == 2
+    # Options that are only text are still told apart by it (the class prefilter).
+    classes = [ChoiceOption("A", "tv"), ChoiceOption("B", "sofa")]
+    assert backend.choose("Where is the sofa?", classes, targets=["sofa"]).ranking[0] == 1
+
+
 def test_chooser_points_and_positions_and_text(backend):
     shared = view((4,), (7,))  # the sofa is drawn at the left of the living-room band
     sofa_pixels = np.argwhere(shared.instance == 7)

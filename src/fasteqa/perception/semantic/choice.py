@@ -16,7 +16,7 @@ when none are given, those the lexical parser finds in ``prompt``):
 
 - an option with its own view (a snapshot, a frontier glimpse): the sum over the targets of the
   target relevance role's score of that view (the target's objects' share of the view, saturating,
-  plus its room in view);
+  plus its room in view), counted as 0 below ``MIN_VIEW_EVIDENCE``;
 - else a point drawn on the shared view (``pixel``, on ``views[0]``): the target pixels of that view
   weighted by a Gaussian of their image distance to the point (sigma = ``POINT_SIGMA_FRACTION`` of
   the image width), over the view's pixels. A target object's pixels weigh 1, the pixels of the
@@ -26,7 +26,9 @@ when none are given, those the lexical parser finds in ``prompt``):
   point (sigma = ``near_distance_m``);
 - the option's text (a category name, as in a class prefilter) scores 1 when it names one of the
   targets' categories and ``room_in_view_weight`` when it names a target's room: it decides
-  between options of equal evidence above, and alone for options that are only text.
+  between options of equal evidence above, and alone for options that are only text. The text of
+  an option with its own view is not read (a snapshot listing the target's class but not showing
+  it is no evidence: 3D-Mem's model picks a snapshot only when it holds enough information).
 
 The ranking sorts by (e, text score) descending, ties by option order (deterministic); the choice is
 the first. Probabilities are the evidence values normalised to sum 1 (the text scores when no option
@@ -47,6 +49,10 @@ from fasteqa.types import Observation, Target
 
 POINT_SIGMA_FRACTION = 0.15
 """Sigma of the Gaussian around a point drawn on a view, as a share of the image width."""
+
+MIN_VIEW_EVIDENCE = 0.02
+"""Target evidence below this in an option's own view counts as none: a sliver of a target at the
+edge of a snapshot is not "enough information" to choose it over exploring."""
 
 
 class EvidenceRules:
@@ -99,7 +105,13 @@ class EvidenceRules:
         scene = self.scene
         wanted = [scene.target_of(t) for t in targets] or list(self.parser.parse(prompt).targets)
         evidence = np.array([self._evidence(o, views, wanted) for o in options], dtype=np.float64)
-        text = np.array([self._text_score(o.text, wanted) for o in options], dtype=np.float64)
+        own_view = np.array([o.view is not None for o in options])
+        evidence[own_view & (evidence < MIN_VIEW_EVIDENCE)] = 0.0
+        # An option with its own image is judged by what the image shows, never by its text.
+        text = np.array(
+            [0.0 if o.view is not None else self._text_score(o.text, wanted) for o in options],
+            dtype=np.float64,
+        )
         ranking = tuple(sorted(range(len(options)), key=lambda i: (-evidence[i], -text[i], i)))
         weights = evidence if evidence.sum() > 0 else text
         if weights.sum() > 0:
