@@ -113,6 +113,24 @@ def test_a_field_whose_absence_meant_another_value_is_refused_at_the_new_default
     assert rundir.resume_difference(old, at_old, complete_config)[0] is None
 
 
+def test_a_backend_setting_the_run_never_used_does_not_block_its_resume():
+    # perception.openai.readable_decisions did not exist before (its absence means False, the
+    # default is now True): a run whose roles were all served by semantic never read it.
+    new = {"benchmark": "b", "simulator": "procedural", "config": FastEQAConfig().to_dict()}
+    old = json.loads(json.dumps(new))
+    del old["config"]["perception"]["openai"]["readable_decisions"]
+    assert rundir.resume_difference(old, new, complete_config) == (
+        None, ["config.perception.openai.readable_decisions"]
+    )
+    # A run whose reasoner was the openai backend did: it resumes only at what it did then.
+    chat = FastEQAConfig().with_overrides({"perception.reasoner": "openai"}).to_dict()
+    new, old = {**new, "config": chat}, json.loads(json.dumps({**new, "config": chat}))
+    del old["config"]["perception"]["openai"]["readable_decisions"]
+    diff, _ = rundir.resume_difference(old, new, complete_config)
+    assert diff.startswith("config.perception.openai.readable_decisions: not in the saved config.json")
+    assert "--set perception.openai.readable_decisions=false resumes it" in diff
+
+
 def test_a_run_made_before_house_generator_versions_resumes_on_its_benchmark_file():
     # Questions of a file without ``generator`` keys are of version 1: the run's houses (and its
     # config.json) are those of version 1 whatever the configuration, as before versions existed.

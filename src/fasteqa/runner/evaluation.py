@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from fasteqa import __version__, rundir
-from fasteqa.config import ABSENT_MEANS, FastEQAConfig, check_choice
+from fasteqa.config import FastEQAConfig, check_choice
 from fasteqa.errors import ConfigError
 from fasteqa.progress import Progress
 from fasteqa.registry import load_target
@@ -42,6 +42,7 @@ from fasteqa.runner.checks import check_streak, hf_resources, preflight, with_me
 from fasteqa.runner.executors import EXECUTORS, SerialExecutor, make_executor
 from fasteqa.runner.jobs import DEFAULT_COMPONENTS, EpisodeJob, episode_keys, select_questions, trial_seed
 from fasteqa.runner.judging import run_scorer
+from fasteqa.runner.resume import complete_config
 from fasteqa.runner.rows import error_row
 from fasteqa.runner.simulators import SimulatorChoice, check_scenes, with_house_generator
 from fasteqa.runner.worker import release_cached, run_episode
@@ -174,22 +175,6 @@ def run_config(
         "oracle_roles": list(config.oracle_roles),
         "created_utc": rundir.utc_now(),
     }
-
-
-def complete_config(saved: Any) -> dict[str, Any]:
-    """A saved resolved config with the fields it lacks (written by an older fasteqa) at today's
-    defaults, or at what their absence means (``config.ABSENT_MEANS``: the value the code had
-    before the field existed) (``rundir.ConfigCompleter``)."""
-    filled = FastEQAConfig.from_dict(saved).to_dict()
-    for path, value in ABSENT_MEANS.items():
-        *parents, last = path.split(".")
-        old, new = saved, filled
-        for p in parents:
-            old = old.get(p) if isinstance(old, dict) else None
-            new = new[p]
-        if isinstance(old, dict) and last not in old:
-            new[last] = value
-    return filled
 
 
 @dataclass(frozen=True)
