@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fasteqa.errors import ConfigError
-from fasteqa.registry import family
+from fasteqa.registry import family, load_target
 
 
 def check_positive(name: str, value: float) -> None:
@@ -98,6 +98,7 @@ ABSENT_MEANS: dict[str, Any] = {
     "perception.openai.readable_decisions": False,
     "house.generator_version": 1,
     "agent.explore_eqa.values": "projection",
+    "agent.explore_eqa.view_roles": ["room_classifier", "target_relevance", "question_relevance"],
 }
 """Config fields whose absence from a saved config (a run started before the field existed) means
 another value than today's default: what the code did then. ``mapping.lintel_min_solid`` was
@@ -105,7 +106,8 @@ another value than today's default: what the code did then. ``mapping.lintel_min
 ``perception.openai.readable_decisions`` an unreadable stop reply meant "continue" and an
 unreadable answer was empty; houses were furnished by generator version 1 before
 ``house.generator_version`` existed; the explore-eqa baseline projected p(yes) onto the cells each
-view sees (``agent.explore_eqa.values`` ``projection``) before it had prompt points."""
+view sees (``agent.explore_eqa.values`` ``projection``) before it had prompt points, and the loop
+ran all three per-view roles for it before ``agent.explore_eqa.view_roles`` existed."""
 
 
 @dataclass(frozen=True)
@@ -147,10 +149,15 @@ class FastEQAConfig:
         """The roles a run of this config serves from the simulator's ground truth
         (``perception.oracle_roles``), less the per-view roles when its policy senses no view
         (blind: they are never called), plus the on-demand roles its policy calls (``calls``:
-        chooser, detector) where an oracle serves them."""
-        from fasteqa.perception.base import SENSING_ROLES
+        chooser, detector) where an oracle serves them. A policy registered with ``roles`` (a
+        function of the config) lists exactly the sensing and on-demand roles it names."""
+        from fasteqa.perception.base import ON_DEMAND_ROLES, SENSING_ROLES
 
         spec = family("policy").get(self.policy)
+        if getattr(spec, "roles", None) is not None:
+            called = set(load_target(spec.roles)(self))
+            roles = self.perception.oracle_roles_for(tuple(called))
+            return tuple(r for r in roles if r in called or r not in (*SENSING_ROLES, *ON_DEMAND_ROLES))
         roles = self.perception.oracle_roles_for(getattr(spec, "calls", ()))
         if getattr(spec, "senses_views", True):
             return roles

@@ -107,6 +107,8 @@ class StepRecord:
     memory: tuple[tuple[int, int, float], ...] = ()  # (target_index, step, score)
     timings_s: Mapping[str, float] = field(default_factory=dict)
     model_calls: Mapping[str, int] = field(default_factory=dict)
+    model_images: Mapping[str, int] = field(default_factory=dict)
+    """Images shown to this step's model calls, per role (a memory view or a drawn view is one)."""
     visible_objects: tuple[int, ...] = ()
     goal: tuple[float, float] | None = None
     note: str = ""

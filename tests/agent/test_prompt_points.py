@@ -190,9 +190,32 @@ def test_a_saved_run_without_the_field_resumes_with_the_projection():
     assert rundir.resume_difference(old, {**old, "config": at_old.to_dict()}, complete_config)[0] is None
 
 
+def test_a_saved_run_without_view_roles_resumes_with_all_three():
+    """A run directory of before ``agent.explore_eqa.view_roles`` (the loop ran all three per-view
+    roles for explore-eqa) resumes only with them, and the refusal says how."""
+    from fasteqa import rundir
+    from fasteqa.agent.registry import get_preset
+    from fasteqa.runner.evaluation import complete_config
+
+    saved = get_preset("explore-eqa").to_dict()
+    del saved["agent"]["explore_eqa"]["view_roles"]
+    every = ["room_classifier", "target_relevance", "question_relevance"]
+    assert complete_config(saved)["agent"]["explore_eqa"]["view_roles"] == every
+    old = {"benchmark": "b", "simulator": "procedural", "config": saved}
+    now = {**old, "config": get_preset("explore-eqa").to_dict()}
+    diff, _ = rundir.resume_difference(old, now, complete_config)
+    assert "--set agent.explore_eqa.view_roles=" in diff and "question_relevance" in diff
+    at_old = get_preset("explore-eqa").with_overrides({"agent.explore_eqa.view_roles": every})
+    assert rundir.resume_difference(old, {**old, "config": at_old.to_dict()}, complete_config)[0] is None
+    # the oracle roles follow: all three per-view roles again
+    assert {"room_classifier", "target_relevance"} <= set(at_old.oracle_roles)
+
+
 def test_explore_eqa_calls_per_step(sim, small_config):
-    """The loop's three per-view roles and the stop decider every step; on a view with prompt
-    points one chooser call (LSV) and one more question-relevance call (GSV)."""
+    """Explore-EQA's 4 single-token scorings on a scored view (peers.md): question relevance (the
+    memory's score, the loop's only per-view role), the stop decider's confidence, one chooser
+    call (LSV) and one more question-relevance call (GSV); a view without prompt points makes
+    the first two only. No room classifier, no target relevance."""
     from collections import Counter
 
     small_points = {"agent.explore_eqa.prompt_points.circle_radius_px": 6}
@@ -205,7 +228,31 @@ def test_explore_eqa_calls_per_step(sim, small_config):
         c = Counter(s.model_calls)
         if s.step_type == "obstruction":  # turned away before the policy decided: no stop check
             continue
-        assert (c["room_classifier"], c["target_relevance"], c["stop"]) == (1, 1, 1), s.model_calls
-        assert c["chooser"] in (0, 1) and c["question_relevance"] == 1 + c["chooser"], s.model_calls
+        assert set(c) <= {"stop", "chooser", "question_relevance"}, s.model_calls
+        assert c["stop"] == 1 and c["chooser"] in (0, 1), s.model_calls
+        assert c["question_relevance"] == 1 + c["chooser"], s.model_calls
+        assert sum(c.values()) in (2, 4), s.model_calls
         scored += c["chooser"]
     assert scored >= 1
+    assert result.memory and all(item.score == item.vqa_score for item in result.memory)
+
+
+def test_explore_eqa_view_roles_are_its_config(sim, small_config):
+    """``agent.explore_eqa.view_roles`` names the per-view roles (all three: the memory scored as
+    fast-eqa's, what the baseline did before the field existed); a bad name is refused."""
+    from collections import Counter
+
+    every = ["room_classifier", "target_relevance", "question_relevance"]
+    config = small_config.with_overrides(
+        {"policy": "explore-eqa", "agent.max_steps": 4, "agent.explore_eqa.view_roles": every}
+    )
+    perception = build_perception(config.perception)
+    perception.bind_scene(sim.metadata)
+    result = build_agent(config, perception).run(sim, question_about(sim, "toilet", qid="pp-roles").task())
+    assert all(Counter(s.model_calls)["room_classifier"] == 1 for s in result.steps[:-1])
+    with pytest.raises(ConfigError, match="view_roles must name roles of"):
+        small_config.with_overrides({"agent.explore_eqa.view_roles": ["detector"]})
+    with pytest.raises(ConfigError, match="view_roles must include question_relevance"):
+        small_config.with_overrides(
+            {"agent.explore_eqa.values": "projection", "agent.explore_eqa.view_roles": ["room_classifier"]}
+        )

@@ -134,7 +134,10 @@ def test_the_checkers_name_what_is_missing():
         def observe(self, ctx): ...
         def decide(self, ctx): ...
 
-    lacks = r"policy NoSpinView lacks senses \(a bool\), spin_view, looks, own_answer: subclass .*BasePolicy"
+    lacks = (
+        r"policy NoSpinView lacks senses \(a bool or a tuple of role names\), spin_view, looks, own_answer: "
+        r"subclass .*BasePolicy"
+    )
     with pytest.raises(ConfigError, match=lacks):
         check_policy(NoSpinView())
     with pytest.raises(ConfigError, match="does not implement decide"):

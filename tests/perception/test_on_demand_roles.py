@@ -89,3 +89,24 @@ def test_oracle_roles_list_them_only_for_a_policy_that_calls_them():
         POLICIES.unregister("test-chooser")
     with pytest.raises(ConfigError, match="calls must name on-demand roles"):
         register_policy("test-bad", "fasteqa.agent.policy:build_fbe", calls=("reasoner",))
+
+
+def test_oracle_roles_are_those_the_run_configuration_calls():
+    """A policy whose roles depend on its config (``PolicySpec.roles``) lists exactly those:
+    explore-eqa's chooser only with prompt points, its per-view roles from ``view_roles``;
+    fine-eqa neither target relevance nor the captioner, the room heatmap only when it finds the
+    point in the region with it."""
+    from fasteqa.agent.registry import get_preset
+
+    ee = get_preset("explore-eqa")
+    assert ee.oracle_roles == ("parser", "question_relevance", "reasoner", "judge", "chooser")
+    projection = ee.with_overrides({"agent.explore_eqa.values": "projection"})
+    assert "chooser" not in projection.oracle_roles and "question_relevance" in projection.oracle_roles
+    fe = get_preset("fine-eqa")
+    assert fe.oracle_roles == (
+        "parser", "room_classifier", "question_relevance", "room_heatmap", "reasoner", "judge", "chooser"
+    )
+    by_letter = fe.with_overrides({"agent.fine_eqa.region_point": "chooser"})
+    assert "room_heatmap" not in by_letter.oracle_roles and "chooser" in by_letter.oracle_roles
+    learned = ee.with_overrides({"perception.question_relevance": "learned"})
+    assert "question_relevance" not in learned.oracle_roles

@@ -18,7 +18,7 @@ from fasteqa.agent.config import AgentConfig
 from fasteqa.agent.looks import MAX_LOOK_ROUNDS, take_looks
 from fasteqa.agent.memory import BoundedMemory, MemoryScorer
 from fasteqa.agent.observer import EpisodeObserver
-from fasteqa.agent.policy import Action, Policy, StepContext
+from fasteqa.agent.policy import Action, Policy, StepContext, sensed_roles
 from fasteqa.agent.stopping import StopTrigger, guard_accepts, stop_trigger
 from fasteqa.agent.walking import TracedMoves, follow
 from fasteqa.mapping import Mapper
@@ -87,6 +87,7 @@ class Episode:
         self.perception, self.policy, self.config, self.mapper = perception, policy, config, mapper
         self.budget, self.room_vocabulary, self.observer = budget, room_vocabulary, observer
         self.timer, self.calls = timer, calls
+        self.images: Counter = Counter()  # images shown to this step's model calls, per role
         self.budget_area_m2, self.parse_time_s = budget_area_m2, parse_time_s
         self.stop = stop if stop is not None else stop_trigger(config)
         self.memory = BoundedMemory(len(parsed.targets), config.memory, memory_scorer)
@@ -117,25 +118,28 @@ class Episode:
             self.mapper.integrate(obs.depth, obs.K, obs.T_world_camera)
             self.mapper.update((obs.pose.x, obs.pose.y))
         self.views += 1
-        if not self.policy.senses:  # the policy's own perception (3D-Mem): no per-view roles
+        roles = sensed_roles(self.policy.senses)
+        if not roles:  # the policy's own perception (3D-Mem, Fine-EQA): no per-view roles
             pose = self.sim.pose
             return self._sensed(StepContext(self.steps, obs, pose, self.mapper, self.parsed, [], t, (), None,
-                                            self.stop, self.calls))
+                                            self.stop, self.calls, self.images))
         with t("perception"):
             # text-only roles read the view's caption: made once here, kept by the memory
             obs, captioned = p.described(obs)
             if captioned:
                 self.obs = obs
                 self.calls["captioner"] += 1
+                self.images["captioner"] += 1
             # independent requests: concurrent when their backends are model servers
             targets = [target.text for target in self.parsed.targets]
-            rooms, clip, vqa = sense_view(p, obs, self.room_vocabulary, targets, self.task.question)
-        self.calls.update(room_classifier=1, target_relevance=1, question_relevance=1)
-        scores = tuple(float(c) for c in clip)
-        ctx = StepContext(
-            self.steps, obs, self.sim.pose, self.mapper, self.parsed, rooms, t, scores, float(vqa), self.stop,
-            self.calls,
-        )
+            rooms, clip, vqa = sense_view(p, obs, self.room_vocabulary, targets, self.task.question, roles)
+        self.calls.update(roles)
+        self.images.update(roles)  # one view each
+        scores = () if clip is None else tuple(float(c) for c in clip)
+        vqa = None if vqa is None else float(vqa)
+        pose = self.sim.pose
+        ctx = StepContext(self.steps, obs, pose, self.mapper, self.parsed, rooms, t, scores, vqa, self.stop,
+                          self.calls, self.images)  # fmt: skip
         with t("planning"):
             self._memory_changed = self.memory.update(self.frame, obs, clip, vqa)
         return self._sensed(ctx)
@@ -190,11 +194,11 @@ class Episode:
         if self.config.stop_skip_unchanged and memory_now == self._checked_memory:
             return False  # asked already about these very views
         self._checked_memory = memory_now
+        views = self.memory.views()
         with self.timer("reasoning"):
-            decision = self.perception.reasoner.should_stop(
-                self.task, self.parsed, self.memory.views(), self.obs
-            )
+            decision = self.perception.reasoner.should_stop(self.task, self.parsed, views, self.obs)
         self.calls["stop"] += 1
+        self.images["stop"] += len(views) + 1  # the kept views and the current one
         stop = decision.stop
         if action.stop_confidence is not None and decision.confidence is not None:
             stop = decision.confidence >= action.stop_confidence
@@ -275,11 +279,13 @@ class Episode:
             memory=self.memory.summary(),
             timings_s=self.timer.lap(),
             model_calls=dict(self.calls),
+            model_images=dict(self.images),
             goal=action.goal_xy,
             note=action.note,
             counted=counted,
         )
         self.calls.clear()
+        self.images.clear()
         self.records.append(rec)
         if self.observer is not None:
             m = self.mapper
@@ -307,11 +313,13 @@ class Episode:
                     self.task, self.parsed, views, chain_of_thought=self.config.chain_of_thought
                 )
             self.calls["answer"] += 1
+            self.images["answer"] += len(views)
             source = "memory" if views else "blind"
         answer_time_s = sum(self.timer.lap().values())  # after the loop: in no step's timings
         if self.records:  # the answer's calls belong to the last step
             last = self.records[-1]
-            self.records[-1] = replace(last, model_calls=dict(Counter(last.model_calls) + self.calls))
+            calls, images = Counter(last.model_calls) + self.calls, Counter(last.model_images) + self.images
+            self.records[-1] = replace(last, model_calls=dict(calls), model_images=dict(images))
         result = EpisodeResult(
             task=self.task,
             parsed=self.parsed,

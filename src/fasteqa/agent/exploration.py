@@ -60,8 +60,7 @@ class StepContext:
     parsed: ParsedQuestion
     rooms_seen: Sequence[RoomDetection]
     timer: Callable[[str], AbstractContextManager] | None = None
-    """``timer("perception")`` around a model call made while planning (the room heatmap), so
-    that its time is not counted as planning; None: not timed."""
+    """``timer("perception")`` around a model call made while planning: not timed as planning."""
     target_relevance: tuple[float, ...] = ()
     """The view's relevance to each target (the ``target_relevance`` role), in [0, 1]."""
     question_relevance: float | None = None
@@ -71,6 +70,8 @@ class StepContext:
     ``asks_after_look_around``."""
     calls: Counter = field(default_factory=Counter)
     """Model calls per role: a policy that calls a role itself adds them here (the step's record)."""
+    images: Counter = field(default_factory=Counter)
+    """Images shown to those calls per role (the step's record): a policy adds them beside ``calls``."""
 
     def timed(self, stage: str) -> AbstractContextManager:
         return self.timer(stage) if self.timer is not None else nullcontext()

@@ -125,6 +125,8 @@ class LocalRelevance:
                 continue
             with ctx.timed("perception"):  # the room_heatmap role is a model, not planning
                 heat = np.asarray(self.heatmap.heatmap(ctx.obs, det.room), dtype=np.float32)
+            ctx.calls["room_heatmap"] += 1
+            ctx.images["room_heatmap"] += 1
             if cfg.heatmap_normalize:
                 heat = normalized(heat)
             h, w = heat.shape

@@ -61,13 +61,24 @@ class BoundedMemory:
     def best_score(self) -> float:
         return max((i.score for i in self.items()), default=0.0)
 
-    def update(self, step: int, obs: Observation, clip_scores, vqa_score: float) -> bool:
-        """Offer one observation to every target's memory. True when any memory changed."""
+    def update(self, step: int, obs: Observation, clip_scores, vqa_score: float | None) -> bool:
+        """Offer one observation to every target's memory. True when any memory changed.
+        ``clip_scores`` None (the view was not scored per target: a policy that senses no target
+        relevance, explore-eqa): its score is p(yes) alone; ``vqa_score`` None: the CLIP score
+        alone; both None: the view is not offered."""
+        if clip_scores is None and vqa_score is None:
+            return False
         small: Observation | None = None
         changed = False
         for m, items in enumerate(self._items):
-            clip = float(clip_scores[m]) if m < len(clip_scores) else 0.0
-            score = self.scorer(clip, float(vqa_score))
+            clip = float(clip_scores[m]) if clip_scores is not None and m < len(clip_scores) else 0.0
+            vqa = 0.0 if vqa_score is None else float(vqa_score)
+            if clip_scores is None:
+                score = vqa
+            elif vqa_score is None:
+                score = clip
+            else:
+                score = self.scorer(clip, vqa)
             if len(items) == self.config.k and score <= items[-1].score:
                 continue
             twin = next(
@@ -77,7 +88,7 @@ class BoundedMemory:
                 continue
             if small is None:
                 small = obs.downsampled(self.config.downsample)
-            item = MemoryItem(m, step, small, score, clip, float(vqa_score))
+            item = MemoryItem(m, step, small, score, clip, vqa)
             if twin is not None:
                 items.pop(twin)
             items.append(item)

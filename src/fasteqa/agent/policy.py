@@ -33,7 +33,9 @@ from fasteqa.agent.exploration import (
 from fasteqa.agent.local import LocalRelevance, room_goal
 from fasteqa.agent.looks import Look
 from fasteqa.agent.weighted_frontiers import ValueWeightedFrontiers
+from fasteqa.errors import ConfigError
 from fasteqa.mapping.value_map import ValueMap
+from fasteqa.perception.base import VIEW_ROLES
 from fasteqa.records import ActionKind, AnswerResult, StepType
 from fasteqa.types import EpisodeTask, Observation
 
@@ -54,7 +56,9 @@ __all__ = [
     "Policy",
     "RandomPolicy",
     "StepContext",
+    "VIEW_ROLES",
     "room_goal",
+    "sensed_roles",
 ]
 
 
@@ -80,10 +84,11 @@ class Policy(Protocol):
         exploration steps (ExploreEQAPolicy asks to stop at every one)."""
         ...
 
-    senses: bool
-    """Whether the loop runs the per-view roles (room classifier, target and question relevance)
-    on every view and offers it to the memory; False for a policy with its own perception (3D-Mem:
-    a detector and a chooser), whose memory then stays empty."""
+    senses: bool | tuple[str, ...]
+    """The per-view roles (``VIEW_ROLES``: room classifier, target and question relevance) the loop
+    runs on every view before the memory is offered it: True all three, False none (a policy with
+    its own perception, 3D-Mem and Fine-EQA: its memory stays empty), or a tuple naming some
+    (Explore-EQA: question relevance only, the memory's score is then p(yes) alone)."""
 
     def looks(self, ctx: StepContext, seen: Sequence[Observation]) -> Sequence[Look]:
         """Extra views to take before ``decide`` (agent/looks.py), called on every sensed view until
@@ -97,6 +102,19 @@ class Policy(Protocol):
         ...
 
 
+def sensed_roles(senses: object) -> tuple[str, ...]:
+    """The per-view roles ``Policy.senses`` names, in ``VIEW_ROLES`` order: True all, False none;
+    ``ConfigError`` naming the bad value otherwise."""
+    if senses is True or senses is False:
+        return VIEW_ROLES if senses else ()
+    unknown = [r for r in senses if r not in VIEW_ROLES] if isinstance(senses, tuple) else [senses]
+    if unknown:
+        raise ConfigError(
+            f"senses must be True, False or a tuple of {', '.join(VIEW_ROLES)}; got {senses!r}"
+        )
+    return tuple(r for r in VIEW_ROLES if r in senses)
+
+
 POLICY_MEMBERS = ("reset", "observe", "decide", "spin_view", "looks", "own_answer")
 """The methods of ``Policy`` (besides the attributes ``name``, ``explores`` and ``senses``)."""
 
@@ -106,7 +124,7 @@ class BasePolicy:
 
     name: str = "policy"
     explores: bool = True
-    senses: bool = True
+    senses: bool | tuple[str, ...] = True
 
     def reset(self, task: EpisodeTask, seed: int) -> None:
         """Nothing to forget."""

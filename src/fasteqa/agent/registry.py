@@ -33,6 +33,11 @@ class PolicySpec:
     calls: tuple[str, ...] = ()
     """The on-demand perception roles it calls (``perception.base.ON_DEMAND_ROLES``: chooser,
     detector): a run lists them among its oracle roles when an oracle serves them, and only then."""
+    roles: str | None = None
+    """``"module:function"`` of ``(FastEQAConfig) -> tuple[str, ...]``: the sensing and on-demand
+    roles (``perception.base.SENSING_ROLES``, ``ON_DEMAND_ROLES``) a run of that config calls, for
+    a policy whose roles depend on its config (explore-eqa without prompt points calls no chooser);
+    the run lists exactly those of them an oracle serves. None: ``senses_views`` and ``calls`` say."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,7 @@ def register_policy(
     replace: bool = False,
     senses_views: bool = True,
     calls: tuple[str, ...] = (),
+    roles: str | None = None,
 ) -> PolicySpec:
     from fasteqa.perception.base import ON_DEMAND_ROLES
 
@@ -64,7 +70,8 @@ def register_policy(
         raise ConfigError(
             f"policy {name!r}: calls must name on-demand roles ({', '.join(ON_DEMAND_ROLES)}), got {calls!r}"
         )
-    return POLICIES.register(PolicySpec(name, target, help, senses_views, tuple(calls)), replace=replace)
+    spec = PolicySpec(name, target, help, senses_views, tuple(calls), roles)
+    return POLICIES.register(spec, replace=replace)
 
 
 def register_preset(name: str, help: str = "", replace: bool = False, **overrides: Any) -> PresetSpec:
@@ -88,23 +95,29 @@ def build_policy(config: FastEQAConfig, perception: Any) -> Any:
 
 def check_policy(policy: object) -> None:
     """Raise ``ConfigError`` naming what ``policy`` lacks of ``fasteqa.agent.policy.Policy``: a
-    ``name`` (str), ``explores`` and ``senses`` (bool) and the methods ``reset``, ``observe``,
+    ``name`` (str), ``explores`` (bool), ``senses`` (a bool or a tuple of per-view role names,
+    ``fasteqa.agent.policy.VIEW_ROLES``) and the methods ``reset``, ``observe``,
     ``decide``, ``spin_view``, ``looks`` and ``own_answer`` (``BasePolicy`` has no-op defaults for
     all but ``decide``). A policy with a
     ``FastEQAPolicy`` (or one wrapping it as ``base``) has its frontier strategy checked too
     (``fasteqa.agent.exploration.check_strategy``)."""
     from fasteqa.agent.exploration import check_strategy
-    from fasteqa.agent.policy import POLICY_MEMBERS, BasePolicy, FastEQAPolicy
+    from fasteqa.agent.policy import POLICY_MEMBERS, BasePolicy, FastEQAPolicy, sensed_roles
 
     kind = type(policy).__name__
-    missing = missing_members(
-        policy, [("name", str), ("explores", bool), ("senses", bool), *((m, None) for m in POLICY_MEMBERS)]
-    )
+    missing = missing_members(policy, [("name", str), ("explores", bool)])
+    if not isinstance(getattr(policy, "senses", None), (bool, tuple)):
+        missing.append("senses (a bool or a tuple of role names)")
+    missing += missing_members(policy, [(m, None) for m in POLICY_MEMBERS])
     if missing:
         raise ConfigError(
             f"policy {kind} lacks {', '.join(missing)}: subclass fasteqa.agent.policy.BasePolicy "
             "(its members default to doing nothing) and write decide(ctx)"
         )
+    try:
+        sensed_roles(policy.senses)
+    except ConfigError as e:
+        raise ConfigError(f"policy {kind}: {e}") from e
     if isinstance(policy, BasePolicy) and type(policy).decide is BasePolicy.decide:
         raise ConfigError(f"policy {kind} does not implement decide(ctx)")
     for base in (policy, getattr(policy, "base", None)):  # ExploreEQAPolicy wraps a FastEQAPolicy
@@ -122,13 +135,13 @@ register_policy(
     "explore-eqa",
     "fasteqa.agent.peers.explore_eqa:build_explore_eqa",
     "Explore-EQA: frontiers sampled by a semantic value map, confidence stopping (baseline)",
-    calls=("chooser",),  # the letters of its prompt points (agent.explore_eqa.values)
+    roles="fasteqa.agent.peers.explore_eqa:explore_eqa_roles",  # agent.explore_eqa.values, .view_roles
 )
 register_policy(
     "fine-eqa",
     "fasteqa.agent.peers.fine_eqa:build_fine_eqa",
     "Fine-EQA: Explore-EQA + target regions and goal points, a stop on the current view (peer)",
-    calls=("chooser",),
+    roles="fasteqa.agent.peers.fine_eqa:fine_eqa_roles",  # agent.fine_eqa.region_point
 )
 register_policy(
     "3d-mem",

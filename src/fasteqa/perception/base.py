@@ -52,6 +52,9 @@ SENSING_ROLES = ("captioner", "room_classifier", "target_relevance", "question_r
 """The roles the agent calls on the views it senses: a policy that senses no view (blind) calls
 none of them, so a run of it lists none among its oracle roles (``FastEQAConfig.oracle_roles``)."""
 
+VIEW_ROLES = ("room_classifier", "target_relevance", "question_relevance")
+"""The sensing roles the loop runs on every view, in calling order (``Policy.senses`` names some)."""
+
 FOLLOWS = {"chooser": "reasoner", "detector": "room_classifier"}
 """The role whose backend serves an on-demand role left unassigned: the chooser is the reasoner's
 model (it picks among images and text and may answer), the detector the per-view perception's."""

@@ -291,6 +291,7 @@ def _record_dict(record: StepRecord) -> dict[str, Any]:
         "memory": [list(m) for m in record.memory],
         "timings_s": dict(record.timings_s),
         "model_calls": dict(record.model_calls),
+        "model_images": dict(record.model_images),
         "visible_objects": list(record.visible_objects),
         "goal": list(record.goal) if record.goal is not None else None,
         "note": record.note,

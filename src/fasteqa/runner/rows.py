@@ -94,9 +94,11 @@ def build_row(
     n_steps = sum(1 for s in result.steps if s.counts_toward_budget)
     stage_totals = Counter()
     step_calls = Counter()
+    step_images = Counter()
     for s in result.steps:
         stage_totals.update({k: float(v) for k, v in s.timings_s.items()})
         step_calls.update(s.model_calls)
+        step_images.update(s.model_images)
     loop_time = sum(stage_totals.values())  # the loop iterations only: no parse, no final answer
     stage_totals["reasoning"] += result.parse_time_s + result.answer_time_s
     # Seconds of the whole episode per stage, parse and answer included (summary.json divides by
@@ -136,6 +138,7 @@ def build_row(
             "answer_time_s": round(result.answer_time_s, 6),
             "episode_time_s": round(wall_time_s, 4),
             "model_calls": model_calls,
+            "model_images": dict(step_images),
             "tokens": {"prompt": prompt_t, "completion": completion_t, "total": prompt_t + completion_t},
             **provenance_fields(provenance),
             "answer_source": result.answer_source,
@@ -184,6 +187,7 @@ def error_row(task: EpisodeJob, exc: BaseException, wall_time_s: float = 0.0) ->
             "answer_time_s": None,
             "episode_time_s": round(wall_time_s, 4),
             "model_calls": {},
+            "model_images": {},
             "tokens": {"prompt": 0, "completion": 0, "total": 0},
             "served_models": {},
             "fallbacks": {},

@@ -17,10 +17,11 @@ What happens when no frontier is left (look around, unseen space, second looks) 
 for fast-eqa and fbe: ``FastEQAPolicy`` with this strategy and no local relevance step.
 
 One step is one waypoint (at most ``agent.max_step_m``, 3 m, along the planned path) or a turn, and
-one view integrated. Model calls per step with prompt points: the loop's three per-view roles (room
-classifier, target and question relevance: the shared memory's scores), the stop decider, and on a
-view with at least two prompt points one chooser call (LSV) and one more question-relevance call
-(GSV).
+one view integrated. Model calls per step with prompt points, as Explore-EQA's 4 single-token
+scorings (answer, confidence, LSV, GSV): question relevance (the loop's only per-view role,
+``agent.explore_eqa.view_roles``: the memory keeps the views of highest p(yes), from which the
+reasoner answers at the end), the stop decider (its confidence), and on a view with at least two
+prompt points one chooser call (LSV) and one more question-relevance call (GSV).
 """
 
 from __future__ import annotations
@@ -61,6 +62,8 @@ class ExploreEQAPolicy(BasePolicy):
     config: ExploreEQAConfig
     name: str = "explore-eqa"
     explores: bool = True
+    senses: bool | tuple[str, ...] = ("question_relevance",)
+    """The per-view roles the loop runs (``agent.explore_eqa.view_roles``)."""
     rng: np.random.Generator = field(default_factory=np.random.default_rng)
     points: PromptPointValues | None = None
     """The prompt points (``values`` = ``prompt_points``); None: p(yes) projection."""
@@ -134,4 +137,13 @@ def build_explore_eqa(config: FastEQAConfig, perception: Perception) -> ExploreE
             values, cfg.prompt_points, perception.require("chooser"), perception.question_relevance, prompts
         )
         strategy.value_scale = points.scale  # the map holds LSV·GSV / its largest value
-    return ExploreEQAPolicy(base, strategy, values, cfg, points=points)
+    return ExploreEQAPolicy(base, strategy, values, cfg, points=points, senses=tuple(cfg.view_roles))
+
+
+def explore_eqa_roles(config: FastEQAConfig) -> tuple[str, ...]:
+    """The perception roles a run of ``config`` calls besides parser, reasoner and judge
+    (``PolicySpec.roles``): the captioner (text-only roles read captions) and the per-view roles,
+    and with prompt points the chooser and question relevance (GSV)."""
+    cfg = config.agent.explore_eqa
+    points = ("chooser", "question_relevance") if cfg.values == "prompt_points" else ()
+    return tuple(dict.fromkeys((*(("captioner",) if cfg.view_roles else ()), *cfg.view_roles, *points)))

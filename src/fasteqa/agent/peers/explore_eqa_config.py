@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from fasteqa.config import ConfigError, check_choice, check_count, check_positive, check_range
 from fasteqa.mapping.value_map import VALUE_UPDATES
+from fasteqa.perception.base import VIEW_ROLES
 
 VALUE_SOURCES = ("prompt_points", "projection")
 """The values of ``ExploreEQAConfig.values``."""
@@ -114,6 +115,12 @@ class ExploreEQAConfig:
     without this field means it)."""
     prompt_points: PromptPointsConfig = field(default_factory=PromptPointsConfig)
     """The prompt points (``values`` = ``prompt_points``)."""
+    view_roles: tuple[str, ...] = ("question_relevance",)
+    """The per-view roles the loop runs on every view (``Policy.senses``; room_classifier,
+    target_relevance, question_relevance). Explore-EQA scores each view with 4 single-token VLM
+    calls (answer, confidence, LSV, GSV): here question relevance (the memory's score, p(yes)
+    alone), the stop decider's confidence, and the prompt points' chooser and GSV. A saved config
+    without this field had all three (the memory scored as fast-eqa's)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -140,3 +147,14 @@ class ExploreEQAConfig:
             )
         check_range("agent.explore_eqa.stop_confidence", self.stop_confidence, 0.0, 1.0)
         check_choice("agent.explore_eqa.values", self.values, VALUE_SOURCES)
+        unknown = [r for r in self.view_roles if r not in VIEW_ROLES]
+        if unknown or isinstance(self.view_roles, str):
+            raise ConfigError(
+                f"agent.explore_eqa.view_roles must name roles of {', '.join(VIEW_ROLES)}, "
+                f"got {self.view_roles!r}"
+            )
+        if self.values == "projection" and "question_relevance" not in self.view_roles:
+            raise ConfigError(
+                "agent.explore_eqa.values 'projection' projects each view's question relevance: "
+                f"view_roles must include question_relevance, got {self.view_roles!r}"
+            )

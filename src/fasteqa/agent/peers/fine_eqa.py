@@ -118,6 +118,7 @@ class FineEQAPolicy(BasePolicy):
         with ctx.timed("reasoning"):
             decision = reasoner.should_stop(self.task, ctx.parsed, [], ctx.obs)
         ctx.calls["stop"] += 1
+        ctx.images["stop"] += 1  # the current view alone
         if not decision.stop:
             return None
         view = MemoryItem(0, ctx.step, ctx.obs, 1.0, 0.0, 0.0)
@@ -126,6 +127,7 @@ class FineEQAPolicy(BasePolicy):
                 self.task, ctx.parsed, [view], chain_of_thought=self.chain_of_thought
             )
         ctx.calls["answer"] += 1
+        ctx.images["answer"] += 1
         return Action(ActionKind.STOP, STOP, note=decision.reasoning[:500])
 
     def _place_region(self, ctx: StepContext, scored: ScoredPoints) -> None:
@@ -133,6 +135,7 @@ class FineEQAPolicy(BasePolicy):
         with ctx.timed("perception"):
             found = self.perception.room_classifier.classify(ctx.obs, self.regions_vocabulary)
         ctx.calls["room_classifier"] += 1
+        ctx.images["room_classifier"] += 1
         region = found[0].room if found else "unknown"
         self.last_region = region
         if region == "unknown":
@@ -159,10 +162,12 @@ class FineEQAPolicy(BasePolicy):
             with ctx.timed("perception"):
                 choice = self.points.chooser.choose(prompt, options, views=[scored.drawn], targets=[region])
             ctx.calls["chooser"] += 1
+            ctx.images["chooser"] += 1
             return choice.index
         with ctx.timed("perception"):
             heat = self.perception.room_heatmap.heatmap(ctx.obs, region)
         ctx.calls["room_heatmap"] += 1
+        ctx.images["room_heatmap"] += 1
         h, w = heat.shape
         r = 2
         values = [float(heat[max(0, v - r) : min(h, v + r + 1), max(0, u - r) : min(w, u + r + 1)].mean())
@@ -258,3 +263,12 @@ def build_fine_eqa(config: FastEQAConfig, perception: Perception) -> FineEQAPoli
         min_steps_before_stop=a.min_steps_before_stop,
         max_step_m=a.max_step_m,
     )
+
+
+def fine_eqa_roles(config: FastEQAConfig) -> tuple[str, ...]:
+    """The perception roles a run of ``config`` calls besides parser, reasoner and judge
+    (``PolicySpec.roles``): the prompt points' chooser and question relevance (LSV, GSV), the
+    room classifier (the view's region) and what finds the point in the region (the room heatmap,
+    or the chooser)."""
+    point = "chooser" if config.agent.fine_eqa.region_point == "chooser" else "room_heatmap"
+    return tuple(dict.fromkeys(("chooser", "question_relevance", "room_classifier", point)))

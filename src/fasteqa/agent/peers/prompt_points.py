@@ -312,6 +312,7 @@ class PromptPointValues:
             choice = self.chooser.choose(prompt, options, views=[drawn], targets=list(targets))
             p_yes = worth_exploring(self.relevance, drawn, question)
         ctx.calls.update(chooser=1, question_relevance=1)
+        ctx.images.update(chooser=1, question_relevance=1)  # the drawn view each
         lsv = local_values(choice, len(points), self.config.max_points)
         gsv = global_value(p_yes, self.config)
         self.write(ctx.mapper, points, lsv * gsv / self.scale)

@@ -127,6 +127,7 @@ class ThreeDMemPolicy(BasePolicy):
             with ctx.timed("perception"):
                 detections = self.detector.detect(view)
             ctx.calls["detector"] += 1
+            ctx.images["detector"] += 1
             objects, new = self.objects.add_view(view, detections)
             added |= new
             if objects:
@@ -211,6 +212,7 @@ class ThreeDMemPolicy(BasePolicy):
             choice = self.chooser.choose(prompt, options, views=[ctx.obs], targets=_targets(ctx),
                                          want_answer=bool(snapshots))  # fmt: skip
         ctx.calls["chooser"] += 1
+        ctx.images["chooser"] += 1 + sum(o.view is not None for o in options)  # the ego view and the options'
         order = list(choice.ranking) or ([choice.index] if choice.index is not None else [])
         if choice.index is not None:
             order = [choice.index, *(i for i in order if i != choice.index)]
@@ -282,6 +284,7 @@ class ThreeDMemPolicy(BasePolicy):
         with ctx.timed("reasoning"):
             r = self.reasoner.answer(self.task, ctx.parsed, items, self.agent.chain_of_thought)
         ctx.calls["answer"] += 1
+        ctx.images["answer"] += len(items)
         why = f"{label} chosen; its text gave no answer ({text[:200]!r}): read from the {len(views)} images. "
         return AnswerResult(r.answer, reasoning=why + r.reasoning, raw=r.raw)
 

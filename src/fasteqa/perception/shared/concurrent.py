@@ -18,6 +18,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+from fasteqa.perception.base import VIEW_ROLES as PER_VIEW
 from fasteqa.perception.base import Perception, RoomDetection, concurrency_of, joint_sensing
 from fasteqa.types import Observation
 
@@ -30,10 +31,18 @@ def sense_view(
     vocabulary: Sequence[str],
     targets: Sequence[str],
     question: str,
-) -> tuple[list[RoomDetection], list[float], float]:
+    roles: Sequence[str] | None = None,
+) -> tuple[list[RoomDetection], list[float] | None, float | None]:
     """(rooms in view, relevance per target, p("yes")) of ``obs``: the three per-step calls,
     concurrently where their backends allow it (module docstring), or one request where the
-    room classifier serves all three (``base.joint_sensing``)."""
+    room classifier serves all three (``base.joint_sensing``). ``roles``: the calls to make
+    (``room_classifier``, ``target_relevance``, ``question_relevance``; None: all three), one after
+    the other when only some are named; a role left out gives [] rooms or a None score."""
+    if roles is not None and set(PER_VIEW) - set(roles):
+        rooms = perception.room_classifier.classify(obs, vocabulary) if PER_VIEW[0] in roles else []
+        clip = perception.target_relevance.score(obs, list(targets)) if PER_VIEW[1] in roles else None
+        vqa = perception.question_relevance.p_yes(obs, question) if PER_VIEW[2] in roles else None
+        return rooms, clip, vqa
     joint = joint_sensing(perception)
     if joint is not None:
         rooms, clip, vqa = joint.sense_view(obs, vocabulary, list(targets), question)
