@@ -211,6 +211,22 @@ def test_a_saved_run_without_view_roles_resumes_with_all_three():
     assert {"room_classifier", "target_relevance"} <= set(at_old.oracle_roles)
 
 
+def test_a_fast_eqa_run_without_explore_eqas_fields_resumes():
+    """Only explore-eqa reads ``values`` and ``view_roles``: a run of another policy made before
+    they existed resumes at today's defaults."""
+    from fasteqa import rundir
+    from fasteqa.agent.registry import get_preset
+    from fasteqa.runner.evaluation import complete_config
+
+    for preset in ("fast-eqa", "fine-eqa"):
+        saved = get_preset(preset).to_dict()
+        for name in ("values", "prompt_points", "view_roles"):
+            del saved["agent"]["explore_eqa"][name]
+        old = {"benchmark": "b", "simulator": "procedural", "config": saved}
+        now = {**old, "config": get_preset(preset).to_dict()}
+        assert rundir.resume_difference(old, now, complete_config)[0] is None, preset
+
+
 def test_explore_eqa_calls_per_step(sim, small_config):
     """Explore-EQA's 4 single-token scorings on a scored view (peers.md): question relevance (the
     memory's score, the loop's only per-view role), the stop decider's confidence, one chooser

@@ -29,11 +29,23 @@ def complete_config(saved: Any) -> dict[str, Any]:
     return filled
 
 
+POLICY_FIELDS = {
+    "agent.explore_eqa.values": ("explore-eqa",),
+    "agent.explore_eqa.view_roles": ("explore-eqa",),
+}
+"""Fields of ``ABSENT_MEANS`` that only some policies read (fine-eqa reads explore-eqa's frontier
+weights, not these)."""
+
+
 def absence_matters(path: str, config: FastEQAConfig) -> bool:
     """Whether the config field ``path``, which a saved ``config`` lacks, could have changed what
     that run did: a backend's settings (``perception.<backend>.*``) only when the run served a role
-    with that backend; everything else always. A semantic run made before an openai setting
-    existed resumes whatever that setting's default is now."""
+    with that backend; a field of ``POLICY_FIELDS`` only for a run of a policy that reads it;
+    everything else always. A semantic run made before an openai setting existed resumes whatever
+    that setting's default is now; a fast-eqa run made before explore-eqa's prompt points, whatever
+    explore-eqa's defaults are now."""
+    if path in POLICY_FIELDS:
+        return config.policy in POLICY_FIELDS[path]
     parts = path.split(".")
     if parts[0] == "perception" and len(parts) > 2 and parts[1] in BACKENDS.names():
         used = {config.perception.backend_of(role) for role in ROLES}
