@@ -20,7 +20,7 @@ def test_unknown_suite_and_format_are_one_line_errors(tmp_path, capsys):
     bench.write_text("")
     assert main(["ablate", "--benchmark", str(bench), "--out", str(tmp_path / "a"), "--suite", "nope"]) == 2
     err = capsys.readouterr().err
-    suites = "table3, k, lambda, deviations, methods, budget, all"
+    suites = "table3, k, lambda, deviations, methods, peers, budget, all"
     assert err == f"fasteqa: error: unknown suite 'nope'; valid: {suites}\n"
     with pytest.raises(SystemExit):
         main(["compare", str(tmp_path), "--format", "pdf"])

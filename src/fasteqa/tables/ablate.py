@@ -201,6 +201,11 @@ def write_tables(
     paper = paper_numbers()
     md, sections = [], []
     for suite in suites:
+        if suite.layout == "peers":
+            text, html = _peers_section(suite, runs, benchmark)
+            md.append(text)
+            sections.append(html)
+            continue
         header, rows, ours, theirs, infos = suite_rows(suite, runs, expected)
         notes = [n for n in [oracle_note(infos)] if n]
         notes.append(f"Benchmark: {benchmark}; std over the trials of each run (population std).")
@@ -215,3 +220,26 @@ def write_tables(
     title = " / ".join(s.title for s in suites) if len(suites) == 1 else "Ablation suites"
     write_text_atomic(out / TABLE_HTML, pages.page(title, "".join(sections)))
     return out / TABLE_MD, out / TABLE_HTML
+
+
+def _peers_section(suite: Suite, runs: Sequence[PresetRun], benchmark: str) -> tuple[str, str]:
+    """The peers suite: its Table 1 and Table 2 analogs (``fasteqa.tables.peers``), md and html."""
+    from fasteqa.tables import peers
+
+    by_preset = {r.preset: r for r in runs}
+    labelled = [(row.label, row.preset, _load(by_preset[row.preset])) for row in suite.rows]
+    t1, t2 = peers.peer_tables(labelled)
+    infos = [info for _, _, info in labelled if info is not None]
+    notes = [n for n in [oracle_note(infos)] if n]
+    notes.append(f"Benchmark: {benchmark}; std over the trials of each run (population std).")
+    notes.append(peers.NOTES)
+    titles = (f"{suite.title}: Table 1 analog", f"{suite.title}: Table 2 analog (per step)")
+    md = [f"## {titles[0]}", "", markdown(peers.TABLE1_HEADER, t1), f"## {titles[1]}", "",
+          markdown(peers.TABLE2_HEADER, t2), *[f"{n}\n" for n in notes]]  # fmt: skip
+    scores = [(label, None if info is None else info.score) for label, _, info in labelled]
+    html = pages.suite_section(titles[0], suite.name, peers.TABLE1_HEADER, t1, scores, [], notes,
+                               bool(oracle_note(infos)))  # fmt: skip
+    calls = [(r[0], float(r[1]) if r[1].replace(".", "", 1).isdigit() else None) for r in t2]  # calls / step
+    html += pages.suite_section(titles[1], f"{suite.name}-cost", peers.TABLE2_HEADER, t2, calls, [],
+                                notes[-1:], False)  # fmt: skip
+    return "\n".join(md), html

@@ -34,22 +34,35 @@ class Suite:
     rows: tuple[SuiteRow, ...]
     setting: str = "setting"
     """The title of the first column (what the rows vary)."""
+    layout: str = "ablation"
+    """``ablation``: one table, the paper's number beside ours; ``peers``: the methods in the
+    layout of the paper's Table 1 and Table 2 (``fasteqa.tables.peers``)."""
 
 
 _SUITES: dict[str, Suite] = {}
 
 
+LAYOUTS = ("ablation", "peers")
+
+
 def register_suite(
-    name: str, title: str, rows: Sequence[tuple[str, str]], setting: str = "setting", replace: bool = False
+    name: str,
+    title: str,
+    rows: Sequence[tuple[str, str]],
+    setting: str = "setting",
+    replace: bool = False,
+    layout: str = "ablation",
 ) -> Suite:
-    """Add a suite of (label, preset) rows."""
+    """Add a suite of (label, preset) rows, laid out as ``layout`` (``LAYOUTS``)."""
     if name == ALL:
         raise ConfigError(f"suite name {ALL!r} is reserved for every suite in turn")
     if name in _SUITES and not replace:
         raise ConfigError(f"suite {name!r} is already registered")
     if not rows:
         raise ConfigError(f"suite {name!r} has no rows")
-    suite = Suite(name, title, tuple(SuiteRow(label, preset) for label, preset in rows), setting)
+    if layout not in LAYOUTS:
+        raise ConfigError(f"suite {name!r}: unknown layout {layout!r}; valid: {', '.join(LAYOUTS)}")
+    suite = Suite(name, title, tuple(SuiteRow(label, preset) for label, preset in rows), setting, layout)
     _SUITES[name] = suite
     return suite
 
@@ -125,6 +138,13 @@ register_suite(
     "Methods on the shared stack: FAST-EQA, frontier exploration, Explore-EQA and the blind answer",
     [("fast-eqa", "fast-eqa"), ("fbe", "fbe"), ("explore-eqa", "explore-eqa"), ("blind", "blind")],
     setting="method",
+)
+register_suite(
+    "peers",
+    "The methods of the paper's Table 1 on the shared stack",
+    [(p, p) for p in ("fast-eqa", "fbe", "explore-eqa", "fine-eqa", "3d-mem", "blind")],
+    setting="method",
+    layout="peers",
 )
 _BUDGET = AgentConfig.budget_factor  # the reference's, our default: the plain presets
 register_suite(
