@@ -38,7 +38,7 @@ NOT_PER_STEP = ("parser", "answer")
 """Calls made once per question (the parse, the final answer): left out of the per-step figures."""
 
 NO_STEP = "n/a (no step)"
-NO_OPEN = "n/a (no open question)"
+NO_E_PATH = "n/a (no path length)"
 
 
 def _fmt(value: float | None, digits: int, none: str = NONE_TEXT) -> str:
@@ -90,7 +90,7 @@ def table1_row(label: str, preset: str, info: RunInfo, rows: Sequence[Mapping[st
         _fmt(s.get("normalized_views"), 3),
         _fmt(s.get("mean_path_length_m"), 1),
         _fmt(s.get("first_evidence_step"), 1, "n/a (never seen)"),
-        NO_OPEN if s.get("e_path") is None else f"{s['e_path']:.1f}",
+        NO_E_PATH if s.get("e_path") is None else f"{s['e_path']:.1f}",
     ]
 
 
@@ -126,20 +126,23 @@ def peer_tables(
     t1, t2 = [], []
     for label, preset, info in labelled:
         if info is None:
-            t1.append([label, STEP_DEFINITIONS.get(preset, NONE_TEXT), *["not run"] * (len(TABLE1_HEADER) - 2)])
-            t2.append([label] + ["not run"] * (len(TABLE2_HEADER) - 1))
+            step = STEP_DEFINITIONS.get(preset, NONE_TEXT)
+            t1.append([label, step, *["not run"] * (len(TABLE1_HEADER) - 2)])
+            t2.append([label, *["not run"] * (len(TABLE2_HEADER) - 1)])
             continue
         rows = rundir.load_rows(info.path)
         t1.append(table1_row(label, preset, info, rows))
         t2.append(table2_row(label, preset, rows))
     return t1, t2
 
+
 NOTES = (
     "Steps are each method's own (one step = column); norm. steps is the paper's normalisation of "
     "them, norm. views the same on the depth views fused into the map. Per step: over the counted "
     "steps, the parse and the final answer left out; agent seconds are mapping and planning (no "
     "model stage, no rendering). Prompt tokens are the servers' counts (0: no language model "
-    "served a call). E_path applies to open questions only. The paper's seconds per step are its "
-    "step-time table (one H100, with its models)."
+    "served a call). E_path weighs each answer's score (multiple choice: right or wrong; open: the "
+    "judge's) by the shortest path over the longer of it and the path walked. The paper's seconds "
+    "per step are its step-time table (one H100, with its models)."
 )
 """The footnote of the two tables."""
