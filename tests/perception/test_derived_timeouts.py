@@ -73,6 +73,21 @@ def test_a_slow_server_times_out_at_the_configured_value_and_not_with_a_derived_
     assert derived.chat("reasoner", [{"role": "user", "content": "hi"}], max_tokens=20).text == "slow"
 
 
+def test_a_server_slower_than_measured_gets_one_longer_try(server):
+    # Measured fast (derived timeout 0.6 s), the server now takes 1 s: one more try with 4 x 0.6 s.
+    server.push(Reply("late", sleep_s=1.0), Reply("late", sleep_s=1.0))
+    fast = {"latency_s": 0.1, "s_per_token": 0.01}
+    client = ChatClient(settings(server, timeout_s=0.2, measured_speed=fast))
+    assert client.request_timeout_s(20) == pytest.approx(0.6)
+    assert client.chat("reasoner", [{"role": "user", "content": "hi"}], max_tokens=20).text == "late"
+    assert client.usage.fallbacks["reasoner"]["longer_timeout"] == 1
+    # A timeout that is the configured value (no measurement) is not stretched: it fails.
+    server.push(Reply("late", sleep_s=1.0))
+    plain = ChatClient(settings(server, timeout_s=0.6))
+    with pytest.raises(ModelResponseError, match="no reply within 0.6 s"):
+        plain.chat("reasoner", [{"role": "user", "content": "hi"}], max_tokens=20)
+
+
 def test_a_probe_that_times_out_keeps_the_check_figures(server):
     from fasteqa.perception.openai.speed import measure_speed
 

@@ -37,6 +37,10 @@ _FORMAT_WORDS = (
     "response_format", "json_schema", "json_object", "json mode", "json_mode", "structured output"
 )
 
+LONGER_TIMEOUT_FACTOR = 4.0
+"""A request whose derived timeout ran out is sent once more with this many times that timeout."""
+
+
 @dataclass(frozen=True)
 class ChatReply:
     """What is kept of one completion (also what the cache stores).
@@ -235,15 +239,26 @@ class ChatClient:
         """One completion; a malformed, HTML or empty body is asked for again (up to
         ``max_retries`` times) like the client retries a 5xx."""
         attempts = 1 + self.config.max_retries
-        for attempt in range(attempts):
+        # A timeout derived from the pre-flight's speed is an estimate: a server that has slowed
+        # down since (a shared machine) gets one more, longer, try before the call fails.
+        patience = 1 if timeout_s is not None and timeout_s > self.config.timeout_s else 0
+        attempt = 0
+        while True:
             try:
                 return self._request_once(role, messages, params, timeout_s)
             except ModelResponseError as e:
-                if e.kind not in BODY_FAILURES or attempt + 1 >= attempts:
+                if e.kind == "timeout" and patience > 0:
+                    patience -= 1
+                    timeout_s = round(LONGER_TIMEOUT_FACTOR * float(timeout_s), 1)
+                    self.note_fallback(role, "longer_timeout")
+                    log.warning("%s; the server is slower than the pre-flight measured: asking "
+                                "again with %g s", e, timeout_s)
+                    continue
+                attempt += 1
+                if e.kind not in BODY_FAILURES or attempt >= attempts:
                     raise
                 log.warning("%s; asking again", e)
-                time.sleep(min(0.5 * 2**attempt, 4.0))
-        raise AssertionError("unreachable")
+                time.sleep(min(0.5 * 2 ** (attempt - 1), 4.0))
 
     def _request_once(
         self, role: str, messages: list[dict], params: dict, timeout_s: float | None = None
