@@ -144,6 +144,11 @@ class PerceivedScene(SceneState):
     def _facts(self, obs: Observation) -> ViewFacts:
         return self._view(obs)[0]
 
+    def confirmed_ids(self) -> set[int]:
+        """The ids of the perceived objects seen in at least ``min_object_views`` views (those
+        the views' facts count; ``objects`` also holds the ones still waiting)."""
+        return {t.id for t in self._objects if len(t.views) >= self.config.min_object_views}
+
     def label_maps(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """(H, W) perceived object ids (0: none) and perceived room ids (-1: none) of ``obs``,
         nearest-neighbour upsampled from the network's input size. Objects not yet confirmed
