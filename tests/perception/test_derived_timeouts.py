@@ -97,6 +97,21 @@ def test_a_probe_that_times_out_keeps_the_check_figures(server):
     assert reply.text == "1" and speed["latency_s"] == speed["s_per_token"] > 0
 
 
+def test_a_busy_server_gets_one_patient_check_before_it_is_called_dead(server):
+    from fasteqa.perception.openai.speed import measure_speed
+
+    # The one-token check times out (0.5 s: a local server still busy with another request), is
+    # asked once more with the probe's patience (3 s), then the probe measures the speed.
+    server.push(Reply("OK", sleep_s=1.0), Reply("OK", sleep_s=1.0), Reply("1 2 3"))
+    quick, patient = ChatClient(settings(server)), ChatClient(settings(server, timeout_s=3.0))
+    speed, reply = measure_speed(quick, patient)
+    assert reply.text == "1 2 3" and speed["s_per_token"] > 0 and not server.queue
+    # Still no reply within the patient timeout: the check fails, naming the timeout.
+    server.push(Reply("OK", sleep_s=1.0), Reply("OK", sleep_s=1.0))
+    with pytest.raises(ModelResponseError, match="no reply within 0.8 s"):
+        measure_speed(quick, ChatClient(settings(server, timeout_s=0.8)))
+
+
 def test_speed_from_llama_cpp_timings_or_from_the_wall_time():
     s = speed_from(ChatReply("1 2 3", completion_tokens=16, timings=LLAMA_TIMINGS), wall_s=2.0)
     assert s == {"latency_s": 0.25, "s_per_token": 0.1, "prompt_s_per_token": 0.005}

@@ -12,6 +12,7 @@ generated one (a timeout is better too long than too short). A request's timeout
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Sequence
 
@@ -31,6 +32,8 @@ NOMINAL_PROMPT_CHARS = 3500
 YES_NO_TOKENS = 2
 """What a p("yes") request may produce (``OpenAIBackend.yes_probability``)."""
 
+log = logging.getLogger(__name__)
+
 
 def measure_speed(check: ChatClient, probe: ChatClient) -> tuple[dict[str, float], ChatReply]:
     """The endpoint's ``measured_speed`` {latency_s, s_per_token, prompt_s_per_token}: the check
@@ -38,7 +41,17 @@ def measure_speed(check: ChatClient, probe: ChatClient) -> tuple[dict[str, float
     and the last reply. A probe that times out leaves the check's figures alone (its wall time as
     the latency and as the time per token). Raises what ``ChatClient.chat`` raises."""
     t0 = time.perf_counter()
-    first = check.chat("preflight", [{"role": "user", "content": CHECK_PROMPT}], max_tokens=1)
+    ask = [{"role": "user", "content": CHECK_PROMPT}]
+    try:
+        first = check.chat("preflight", ask, max_tokens=1)
+    except ModelResponseError as e:
+        if e.kind != "timeout":
+            raise
+        # Busy (a local server still finishing another client's request) or very slow: ask once
+        # more with the probe's patience before calling it dead.
+        log.warning("%s; asking once more, waiting up to %g s", e, probe.config.timeout_s)
+        t0 = time.perf_counter()
+        first = probe.chat("preflight", ask, max_tokens=1)
     first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
