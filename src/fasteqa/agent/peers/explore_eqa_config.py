@@ -119,8 +119,10 @@ class ExploreEQAConfig:
     """The per-view roles the loop runs on every view (``Policy.senses``; room_classifier,
     target_relevance, question_relevance). Explore-EQA scores each view with 4 single-token VLM
     calls (answer, confidence, LSV, GSV): here question relevance (the memory's score, p(yes)
-    alone), the stop decider's confidence, and the prompt points' chooser and GSV. A saved config
-    without this field had all three (the memory scored as fast-eqa's)."""
+    alone), the stop decider's confidence, and the prompt points' chooser and GSV;
+    ``("target_relevance",)`` makes as many calls and answered 5 more of 51 held-out questions
+    (ORACLE; docs/deviations.md). A saved config without this field had all three (the memory
+    scored as fast-eqa's)."""
 
     def __post_init__(self) -> None:
         for name in (
