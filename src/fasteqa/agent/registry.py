@@ -150,12 +150,6 @@ register_policy(
     senses_views=False,  # its own perception: the detector and the chooser
     calls=("chooser", "detector"),
 )
-# 3D-Mem's budget is 50 steps whatever the house (the factor only keeps the area formula above it),
-# each step at most 1 m; its first step's seven views replace the spin.
-register_preset(
-    "3d-mem", "3D-Mem peer (Yang et al. 2025): snapshots + Snapshot-or-Frontier choice", policy="3d-mem",
-    **{"agent.max_steps": 50, "agent.budget_factor": 1000.0, "agent.max_step_m": 1.0, "agent.spin_views": 0},
-)
 
 BUDGET_SWEEP = (1.5, 2.0)
 """The budget factors of the budget sweep besides the default 3 (agent.budget_factor)."""
@@ -170,6 +164,12 @@ register_preset(
     "fine-eqa", "Fine-EQA peer (Jiang et al. 2025): target regions, goal points, per-view stop", policy="fine-eqa",
     **{"camera.width": 512, "camera.height": 512, "camera.hfov_deg": 90.0, "camera.tilt_deg": 0.0,
        "agent.spin_views": 0, "perception.room_vocabulary": FINE_EQA_REGIONS},
+)
+# 3D-Mem's budget is 50 steps whatever the house (the factor only keeps the area formula above it),
+# each step at most 1 m; its first step's seven views replace the spin.
+register_preset(
+    "3d-mem", "3D-Mem peer (Yang et al. 2025): snapshots + Snapshot-or-Frontier choice", policy="3d-mem",
+    **{"agent.max_steps": 50, "agent.budget_factor": 1000.0, "agent.max_step_m": 1.0, "agent.spin_views": 0},
 )
 # The paper's ablations (Table 5): without doorway frontiers, without CLIP (λ = 0), without VLM
 # scoring (λ = 1), without chain of thought; and the memory-size sweep k = 1..6.
