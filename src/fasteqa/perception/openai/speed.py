@@ -12,12 +12,13 @@ generated one (a timeout is better too long than too short). A request's timeout
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from collections.abc import Sequence
 
 from fasteqa.errors import ModelResponseError
-from fasteqa.perception.openai.chat import ChatClient, ChatReply
+from fasteqa.perception.openai.chat import LONGER_TIMEOUT_FACTOR, ChatClient, ChatReply
 from fasteqa.perception.openai.config import OpenAIConfig
 from fasteqa.perception.openai.view import view_max_tokens
 
@@ -48,10 +49,12 @@ def measure_speed(check: ChatClient, probe: ChatClient) -> tuple[dict[str, float
         if e.kind != "timeout":
             raise
         # Busy (a local server still finishing another client's request) or very slow: ask once
-        # more with the probe's patience before calling it dead.
-        log.warning("%s; asking once more, waiting up to %g s", e, probe.config.timeout_s)
+        # more, LONGER_TIMEOUT_FACTOR times as patient, before calling it dead.
+        longer = round(LONGER_TIMEOUT_FACTOR * check.config.timeout_s, 1)
+        log.warning("%s; asking once more, waiting up to %g s", e, longer)
         t0 = time.perf_counter()
-        first = probe.chat("preflight", ask, max_tokens=1)
+        again = ChatClient(dataclasses.replace(check.config, timeout_s=longer))
+        first = again.chat("preflight", ask, max_tokens=1)
     first_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     try:
