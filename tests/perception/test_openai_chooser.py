@@ -163,3 +163,12 @@ def test_label_probabilities_are_read_at_the_label_token_of_a_json_reply():
     # A reply that names no label but has probabilities: the most probable option.
     assert make_choice(["A", "B", "C"], None, probs).index == 1
     assert make_choice(["A", "B", "C"], "C", probs).ranking == (2, 1, 0)
+
+
+def test_option_labels_must_be_distinct():
+    from fasteqa.errors import ConfigError
+    from fasteqa.perception.shared.choices import labels_of
+
+    assert labels_of([ChoiceOption("A"), ChoiceOption("B")]) == ["A", "B"]
+    with pytest.raises(ConfigError, match="option labels must be distinct"):
+        labels_of([ChoiceOption("A"), ChoiceOption("A")])

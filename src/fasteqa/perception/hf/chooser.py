@@ -15,7 +15,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Choice, ChoiceOption
 from fasteqa.perception.shared import choices as C
 from fasteqa.types import Observation
@@ -51,11 +50,9 @@ class HFChooser:
         want_answer: bool = False,
     ) -> Choice:
         """The most probable label; see the module docstring."""
-        labels = [o.label for o in options]
+        labels = C.labels_of(options)
         if not labels:
             return Choice(None)
-        if len(set(labels)) != len(labels):
-            raise ConfigError(f"chooser: option labels must be distinct, got {labels}")
         b = self.backend
         images = [obs.rgb for obs in C.images_of(options, views)]
         text_only = not images and b.config.llm_model is not None

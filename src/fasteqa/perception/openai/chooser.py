@@ -24,7 +24,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Captioner, Choice, ChoiceOption
 from fasteqa.perception.shared import choices as C
 from fasteqa.perception.shared import prompts
@@ -66,11 +65,9 @@ class OpenAIChooser:
         want_answer: bool = False,
     ) -> Choice:
         """The option the model names; see the module docstring."""
-        labels = [o.label for o in options]
+        labels = C.labels_of(options)
         if not labels:
             return Choice(None)
-        if len(set(labels)) != len(labels):
-            raise ConfigError(f"chooser: option labels must be distinct, got {labels}")
         b = self.backend
         images = C.images_of(options, views)
         fields = dict(

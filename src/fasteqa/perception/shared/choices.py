@@ -13,11 +13,21 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 
+from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Choice, ChoiceOption
 from fasteqa.types import Observation
 
 ANSWER_FIELD = ', "answer": "<your answer to the question, or why you chose this option>"'
 """The ``answer_field`` of the ``choose`` prompts when a free-text answer is asked for."""
+
+
+def labels_of(options: Sequence[ChoiceOption]) -> list[str]:
+    """The options' labels; ``ConfigError`` when two are the same (a model could not tell them
+    apart)."""
+    labels = [o.label for o in options]
+    if len(set(labels)) != len(labels):
+        raise ConfigError(f"chooser: option labels must be distinct, got {labels}")
+    return labels
 
 
 def images_of(options: Sequence[ChoiceOption], views: Sequence[Observation]) -> list[Observation]:
