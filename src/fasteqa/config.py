@@ -151,17 +151,11 @@ class FastEQAConfig:
         (blind: they are never called), plus the on-demand roles its policy calls (``calls``:
         chooser, detector) where an oracle serves them. A policy registered with ``roles`` (a
         function of the config) lists exactly the sensing and on-demand roles it names."""
-        from fasteqa.perception.base import ON_DEMAND_ROLES, SENSING_ROLES
-
         spec = family("policy").get(self.policy)
-        if getattr(spec, "roles", None) is not None:
-            called = set(load_target(spec.roles)(self))
-            roles = self.perception.oracle_roles_for(tuple(called))
-            return tuple(r for r in roles if r in called or r not in (*SENSING_ROLES, *ON_DEMAND_ROLES))
-        roles = self.perception.oracle_roles_for(getattr(spec, "calls", ()))
-        if getattr(spec, "senses_views", True):
-            return roles
-        return tuple(r for r in roles if r not in SENSING_ROLES)
+        named = set(load_target(spec.roles)(self)) if getattr(spec, "roles", None) is not None else None
+        return self.perception.oracle_roles_of_policy(
+            named, getattr(spec, "calls", ()), getattr(spec, "senses_views", True)
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able nested dict (the resolved config saved with every run)."""

@@ -9,7 +9,7 @@ so that building a ``PerceptionConfig`` never imports a model library.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,6 +20,7 @@ from fasteqa.perception.base import (
     FOLLOWS,
     ON_DEMAND_ROLES,
     ROLES,
+    SENSING_ROLES,
     servable_roles,
     text_only_roles,
 )
@@ -296,6 +297,18 @@ class PerceptionConfig:
             for role in self.active_roles
             if (role not in ON_DEMAND_ROLES or role in called) and BACKENDS.get(self.backend_of(role)).oracle
         )
+
+    def oracle_roles_of_policy(
+        self, named: Collection[str] | None, calls: Sequence[str] = (), senses_views: bool = True
+    ) -> tuple[str, ...]:
+        """The oracle roles of a run whose policy calls the roles ``named`` (a policy whose roles
+        depend on its config: exactly those sensing and on-demand roles), or else the on-demand
+        roles ``calls`` and, when it ``senses_views``, every per-view role."""
+        if named is not None:
+            roles = self.oracle_roles_for(tuple(named))
+            return tuple(r for r in roles if r in named or r not in (*SENSING_ROLES, *ON_DEMAND_ROLES))
+        roles = self.oracle_roles_for(tuple(calls))
+        return roles if senses_views else tuple(r for r in roles if r not in SENSING_ROLES)
 
     @property
     def backends(self) -> tuple[str, ...]:
