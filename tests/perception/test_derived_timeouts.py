@@ -100,16 +100,17 @@ def test_a_probe_that_times_out_keeps_the_check_figures(server):
 def test_a_busy_server_gets_one_patient_check_before_it_is_called_dead(server):
     from fasteqa.perception.openai.speed import measure_speed
 
-    # The one-token check times out (0.5 s: a local server still busy with another request), is
-    # asked once more 4 x as patient (2 s), then the probe measures the speed.
-    server.push(Reply("OK", sleep_s=1.0), Reply("OK", sleep_s=1.0), Reply("1 2 3"))
-    quick, patient = ChatClient(settings(server)), ChatClient(settings(server, timeout_s=3.0))
+    # The one-token check times out (0.2 s: a local server still busy with another request), is
+    # asked once more 4 x as patient (0.8 s), then the probe measures the speed.
+    server.push(Reply("OK", sleep_s=0.4), Reply("OK", sleep_s=0.4), Reply("1 2 3"))
+    quick = ChatClient(settings(server, timeout_s=0.2))
+    patient = ChatClient(settings(server, timeout_s=3.0))
     speed, reply = measure_speed(quick, patient)
     assert reply.text == "1 2 3" and speed["s_per_token"] > 0 and not server.queue
     # Still no reply then: the check fails, naming the longer timeout (a hanging server fails
     # within 5 x the check's timeout).
-    server.push(Reply("OK", sleep_s=3.0), Reply("OK", sleep_s=3.0))
-    with pytest.raises(ModelResponseError, match="no reply within 2 s"):
+    server.push(Reply("OK", sleep_s=1.0), Reply("OK", sleep_s=1.0))
+    with pytest.raises(ModelResponseError, match="no reply within 0.8 s"):
         measure_speed(quick, patient)
 
 

@@ -32,6 +32,7 @@ def test_the_suite_lists_the_six_methods_with_their_step():
         register_suite("wide-one", "x", [("full", "fast-eqa")], layout="wide")
 
 
+@pytest.mark.slow  # six methods' episodes (about 14 s): the whole suite runs it, --fast does not
 def test_peers_fills_both_tables_on_a_tiny_benchmark(tmp_path, capsys):
     bench = generate(tmp_path / "b.jsonl")  # multiple choice and open questions
     out = tmp_path / "peers"
