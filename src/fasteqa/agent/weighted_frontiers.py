@@ -144,6 +144,18 @@ class ValueWeightedFrontiers(FrontierStrategy):
         frontier = action.kind == ActionKind.MOVE and action.step_type == StepType.FRONTIER
         self.committed = action.frontier_xy if frontier else None
 
+    def step(self, base, ctx, config: ExploreEQAConfig) -> Action:
+        """One frontier step of Explore-EQA's planner through ``base`` (the ``FastEQAPolicy``
+        driving this strategy): no value terms for the first ``value_free_steps`` steps, the
+        committed goal kept only with ``commit``, and a move's frontier committed to next."""
+        self.locate((ctx.pose.x, ctx.pose.y))
+        self.use_value = ctx.step >= config.value_free_steps
+        if not config.commit:
+            self.committed = None
+        action = base.decide(ctx)
+        self.committed = action.frontier_xy if action.kind == ActionKind.MOVE else None
+        return action
+
     def candidates(self, mapper: Mapper):
         maps = mapper.maps
         if self.committed is not None:

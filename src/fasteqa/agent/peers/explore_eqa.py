@@ -105,13 +105,7 @@ class ExploreEQAPolicy(BasePolicy):
         self.values.add(cells, min(max(float(ctx.question_relevance), 0.0), 1.0))
 
     def decide(self, ctx: StepContext) -> Action:
-        s = self.strategy
-        s.locate((ctx.pose.x, ctx.pose.y))
-        s.use_value = ctx.step >= self.config.value_free_steps
-        if not self.config.commit:
-            s.committed = None
-        action = self.base.decide(ctx)
-        s.committed = action.frontier_xy if action.kind == ActionKind.MOVE else None
+        action = self.strategy.step(self.base, ctx, self.config)
         return action if action.kind == ActionKind.DONE else self.spin_view(action)
 
     def spin_view(self, action: Action) -> Action:

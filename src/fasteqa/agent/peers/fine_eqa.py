@@ -228,14 +228,7 @@ class FineEQAPolicy(BasePolicy):
 
     def _frontier(self, ctx: StepContext) -> Action:
         """Explore-EQA's frontier step (value-weighted sampling, the first steps without values)."""
-        s = self.strategy
-        s.locate((ctx.pose.x, ctx.pose.y))
-        s.use_value = ctx.step >= self.explore.value_free_steps
-        if not self.explore.commit:
-            s.committed = None
-        action = self.base.decide(ctx)
-        s.committed = action.frontier_xy if action.kind == ActionKind.MOVE else None
-        return action
+        return self.strategy.step(self.base, ctx, self.explore)
 
 
 def build_fine_eqa(config: FastEQAConfig, perception: Perception) -> FineEQAPolicy:
