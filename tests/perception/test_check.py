@@ -131,7 +131,7 @@ def test_registering_rejects_unknown_roles():
 
 
 def test_registry_matches_the_documented_roles():
-    assert perception_config.BACKEND_ROLES == {
+    assert {
         "semantic": ROLES,
         "lexical": ("parser", "judge"),
         "learned": ROLES,  # parser and judge: the lexical ones
@@ -147,4 +147,4 @@ def test_registry_matches_the_documented_roles():
             "reasoner",
             "chooser",
         ),
-    }
+    } == perception_config.BACKEND_ROLES

@@ -161,7 +161,8 @@ register_preset("blind", "no exploration (what the question alone gives away)", 
 register_preset("explore-eqa", "Explore-EQA baseline (Ren et al. 2024)", policy="explore-eqa")
 # Fine-EQA's camera (512x512, hfov 90, no tilt), its region vocabulary, and no initial spin.
 register_preset(
-    "fine-eqa", "Fine-EQA peer (Jiang et al. 2025): target regions, goal points, per-view stop", policy="fine-eqa",
+    "fine-eqa", "Fine-EQA peer (Jiang et al. 2025): target regions, goal points, per-view stop",
+    policy="fine-eqa",
     **{"camera.width": 512, "camera.height": 512, "camera.hfov_deg": 90.0, "camera.tilt_deg": 0.0,
        "agent.spin_views": 0, "perception.room_vocabulary": FINE_EQA_REGIONS},
 )
