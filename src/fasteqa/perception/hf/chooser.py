@@ -13,7 +13,6 @@ the response cache when one is set and are counted under ``chooser``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from fasteqa.perception.base import Choice, ChoiceOption
 from fasteqa.perception.shared import choices as C
@@ -24,22 +23,8 @@ REPLY_START = ' {"label": "'
 """What the model's reply is begun with: the label comes next."""
 
 
-class HFChooser:
+class HFChooser(C.BackendChooser):
     """The chooser of an ``HFBackend`` (its models, cache and usage)."""
-
-    def __init__(self, backend: Any):  # the HFBackend it serves (not imported: it imports this module)
-        self.backend = backend
-
-    @property
-    def usage(self):
-        """The backend's usage counter (``Perception.usage`` sums it once)."""
-        return self.backend.usage
-
-    def set_trial(self, trial: int) -> None:
-        self.backend.set_trial(trial)
-
-    def __repr__(self) -> str:
-        return f"HFChooser({self.backend!r})"
 
     def choose(
         self,

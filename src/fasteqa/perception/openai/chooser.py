@@ -22,7 +22,6 @@ snapshots and the frontiers).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from fasteqa.perception.base import Captioner, Choice, ChoiceOption
 from fasteqa.perception.shared import choices as C
@@ -32,29 +31,15 @@ from fasteqa.types import Observation
 ROLE = "chooser"
 
 
-class OpenAIChooser:
+class OpenAIChooser(C.BackendChooser):
     """The chooser of an ``OpenAIBackend`` (its client, cache, usage and captions)."""
-
-    def __init__(self, backend: Any):  # the OpenAIBackend it serves (not imported: it imports this module)
-        self.backend = backend
-
-    @property
-    def usage(self):
-        """The backend's usage counter (``Perception.usage`` sums it once)."""
-        return self.backend.usage
 
     @property
     def max_concurrency(self) -> int:
         return self.backend.max_concurrency
 
-    def set_trial(self, trial: int) -> None:
-        self.backend.set_trial(trial)
-
     def use_captioner(self, captioner: Captioner) -> None:
         self.backend.use_captioner(captioner)
-
-    def __repr__(self) -> str:
-        return f"OpenAIChooser({self.backend!r})"
 
     def choose(
         self,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from fasteqa.errors import ConfigError
 from fasteqa.perception.base import Choice, ChoiceOption
@@ -19,6 +20,25 @@ from fasteqa.types import Observation
 
 ANSWER_FIELD = ', "answer": "<your answer to the question, or why you chose this option>"'
 """The ``answer_field`` of the ``choose`` prompts when a free-text answer is asked for."""
+
+
+class BackendChooser:
+    """A chooser that works through the model backend that built it (its client or models, cache,
+    usage and trial): what the hf and the openai choosers share."""
+
+    def __init__(self, backend: Any):  # not typed: the backend's module imports the chooser's
+        self.backend = backend
+
+    @property
+    def usage(self):
+        """The backend's usage counter (``Perception.usage`` sums it once)."""
+        return self.backend.usage
+
+    def set_trial(self, trial: int) -> None:
+        self.backend.set_trial(trial)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.backend!r})"
 
 
 def labels_of(options: Sequence[ChoiceOption]) -> list[str]:
